@@ -490,6 +490,26 @@ class ExecutiveStats(Message):
     __slots__ = _slots(FIELDS)
 
 
+class ProcessStats(Message):
+    """Resources of the stack's process since it started, on ``health/process`` (the logger
+    publishes it): CPU per simulated second in lockstep SITL is ``d cpu_s / d t_pub_s``."""
+
+    MSG_ID, VERSION, TOPIC = 37, 1, "health/process"
+    FIELDS = (
+        F(
+            "cpu_s",
+            "d",
+            1,
+            "s",
+            doc="CPU time of all threads, user + system, since the process began",
+        ),
+        F("cpu_user_s", "d", 1, "s", doc="of which user time"),
+        F("wall_s", "d", 1, "s", doc="wall (monotonic) time since the logger was built"),
+        F("max_rss_kib", "Q", doc="peak resident memory, KiB"),
+    )
+    __slots__ = _slots(FIELDS)
+
+
 class TopicCounters(Message):
     """Counters of one bus topic in the publishing process, on ``health/topic/<topic>``."""
 

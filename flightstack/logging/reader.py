@@ -12,6 +12,14 @@ Because each data record carries the bus message's exact encoding (:mod:`.ulog`)
 decoded with the message schema and are bit-identical to what was published. A log cut short
 (SIGKILL, power loss) is read up to its last whole record. Topics whose schema id or version
 this build does not know are listed in ``skipped`` rather than guessed at.
+
+Formats that are not bus messages (no ``schema_id`` after the timestamp: the simulator's
+``truth`` that :mod:`.sitl_log` adds) are decoded from their own ULog format definition, as
+any ULog reader would, and named after the format. Their columns are the fields by name
+(``timestamp`` in µs included) and, for groups of scalar fields that are the components of
+one vector (``p_W_R_x _y _z``, ``q_W_R_w _x _y _z``, ``w_hz_1 .. _6``, as the simulator's
+truth names them), the vector as one (N, count) array under the group's name (``p_W_R``).
+The scenario of a SITL log (information ``sim.scenario``) is ``meta['scenario']``.
 """
 
 from __future__ import annotations
@@ -29,6 +37,22 @@ from ..core.msgs import F, Message, message_class
 from . import ulog
 
 _NP = {"d": "<f8", "I": "<u4", "Q": "<u8", "B": "u1", "?": "?"}
+_ULOG_NP = {
+    "int8_t": "i1",
+    "uint8_t": "u1",
+    "int16_t": "<i2",
+    "uint16_t": "<u2",
+    "int32_t": "<i4",
+    "uint32_t": "<u4",
+    "int64_t": "<i8",
+    "uint64_t": "<u8",
+    "float": "<f4",
+    "double": "<f8",
+    "bool": "?",
+    "char": "S1",
+}
+_BUS_HEAD = ("uint64_t timestamp", "uint16_t schema_id", "uint16_t schema_version")
+_COMPONENTS = (tuple("wxyz"), tuple("xyz"))
 
 
 class LogReadError(ValueError):
@@ -97,6 +121,7 @@ class UlogLogSource(ColumnLog):
         params: dict[str, Any] = {}
         changed: list[tuple[str, Any]] = []
         subs: dict[int, tuple[str, int]] = {}
+        formats: dict[str, list[str]] = {}
         raw: dict[int, list[bytes]] = {}
         dropouts_ms: list[int] = []
         in_data = False
@@ -109,7 +134,7 @@ class UlogLogSource(ColumnLog):
             pos += 3 + size
             k = chr(kind)
             if k == "D":
-                raw.setdefault(struct.unpack_from("<H", body)[0], []).append(body[10:])
+                raw.setdefault(struct.unpack_from("<H", body)[0], []).append(body[2:])
             elif k == "A":
                 multi_id, sub = struct.unpack_from("<BH", body)
                 subs[sub] = (body[3:].decode(), multi_id)
@@ -128,6 +153,9 @@ class UlogLogSource(ColumnLog):
                     multi[key][-1] += value
                 else:
                     multi.setdefault(key, []).append(value)
+            elif k == "F":
+                name, _, fields = body.decode(errors="replace").partition(":")
+                formats[name] = [f for f in fields.split(";") if f]
             elif k == "O":
                 dropouts_ms.append(struct.unpack_from("<H", body)[0])
             elif k == "L":
@@ -135,9 +163,14 @@ class UlogLogSource(ColumnLog):
         self.skipped: list[str] = []
         self._topics: dict[str, dict[str, np.ndarray]] = {}
         for sub, (fmt, multi_id) in subs.items():
-            topic = infos.get(f"bus_topic.{fmt}.{multi_id}", f"{fmt}.{multi_id}")
+            fields = formats.get(fmt, [])
             records = raw.get(sub, [])
-            cols = self._decode(topic, records)
+            if tuple(fields[:3]) == _BUS_HEAD or not fields:
+                topic = infos.get(f"bus_topic.{fmt}.{multi_id}", f"{fmt}.{multi_id}")
+                cols = self._decode(topic, records)
+            else:
+                topic = fmt if multi_id == 0 else f"{fmt}.{multi_id}"
+                cols = self._decode_format(topic, fields, records)
             if cols is not None:
                 self._topics[topic] = cols
         meta: dict[str, Any] = {}
@@ -148,6 +181,8 @@ class UlogLogSource(ColumnLog):
         for key, texts in multi.items():
             if key.startswith("meta_json."):
                 meta[key[len("meta_json.") :]] = json.loads(texts[-1])
+        if "sim.scenario" in multi:
+            meta["scenario"] = yaml.safe_load(multi["sim.scenario"][-1])
         meta["ulog"] = {
             "info": infos,
             "parameters": params,
@@ -158,8 +193,10 @@ class UlogLogSource(ColumnLog):
         self.meta: Mapping[str, Any] = meta
 
     def _decode(self, topic: str, records: list[bytes]) -> dict[str, np.ndarray] | None:
+        """A bus message topic: the message's own encoding behind each µs timestamp."""
         if not records:
             return None
+        records = [r[8:] for r in records]
         msg_id, version = struct.unpack_from("<HH", records[0])
         try:
             cls = message_class(msg_id)
@@ -174,6 +211,63 @@ class UlogLogSource(ColumnLog):
         for f in cls.FIELDS:
             out[f.name] = _column(arr, f)
         return out
+
+    def _decode_format(
+        self, topic: str, fields: list[str], records: list[bytes]
+    ) -> dict[str, np.ndarray] | None:
+        """A topic of a plain ULog format (not a bus message): decoded from its definition."""
+        if not records:
+            return None
+        dtype = _format_dtype(fields)
+        if dtype is None or any(len(r) != dtype.itemsize for r in records):
+            self.skipped.append(f"{topic}: format {';'.join(fields)} not readable here")
+            return None
+        arr = np.frombuffer(b"".join(records), dtype=dtype)
+        out = {name: arr[name].copy() for name in arr.dtype.names if not name.startswith("_")}
+        out.update(_vectors(out))
+        return out
+
+
+def _format_dtype(fields: list[str]) -> np.dtype | None:
+    """The record of a ULog format: ``type name`` or ``type[n] name`` (no nested formats)."""
+    out = []
+    for decl in fields:
+        t, _, name = decl.strip().partition(" ")
+        count = 1
+        if t.endswith("]"):
+            t, _, n = t[:-1].partition("[")
+            count = int(n)
+        np_t = _ULOG_NP.get(t)
+        if np_t is None:
+            return None
+        if t == "char":
+            out.append((name, f"S{count}"))
+        else:
+            out.append((name, np_t, (count,)) if count > 1 else (name, np_t))
+    return np.dtype(out)
+
+
+def _vectors(cols: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """(N, count) arrays of scalar columns named ``<base>_x/_y/_z``, ``_w.._z``, ``_1.._n``."""
+    out: dict[str, np.ndarray] = {}
+    names = set(cols)
+    for name in cols:
+        base, _, comp = name.rpartition("_")
+        if not base or base in out or base in names:
+            continue
+        if comp in ("w", "x"):
+            for parts in _COMPONENTS:
+                keys = [f"{base}_{c}" for c in parts]
+                if parts[0] == comp and all(k in names for k in keys):
+                    out[base] = np.stack([cols[k] for k in keys], axis=1)
+                    break
+        elif comp == "1":
+            keys = []
+            while f"{base}_{len(keys) + 1}" in names:
+                keys.append(f"{base}_{len(keys) + 1}")
+            if len(keys) > 1:
+                out[base] = np.stack([cols[k] for k in keys], axis=1)
+    return out
 
 
 def _column(arr: np.ndarray, f: F) -> np.ndarray:

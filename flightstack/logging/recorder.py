@@ -332,4 +332,4 @@ def _span(data: list[bytes]) -> tuple[float, float]:
 
 
 def _us(t_s: float) -> int:
-    return int(t_s * 1e6) if t_s > 0.0 else 0
+    return int(t_s * 1e6 + 0.5) if t_s > 0.0 else 0

@@ -13,7 +13,7 @@ class, before any data.
 named after its topic (``motors/state`` → ``motors_state``, the family ``mocap/*`` →
 ``mocap``, ``health/task/*`` → ``health_task``). The fields are::
 
-    uint64_t timestamp        t_pub_s in µs (the ULog time axis, stack clock)
+    uint64_t timestamp        t_pub_s in µs, rounded (the ULog time axis, stack clock)
     uint16_t schema_id        the message's MSG_ID   \\
     uint16_t schema_version   its VERSION             |  the message's own encoding,
     double t_pub_s            exact publish time      |  byte for byte
@@ -168,7 +168,7 @@ def add_logged(sub_id: int, multi_id: int, fmt: str) -> bytes:
 def data_record(sub_id: int, msg: Message) -> bytes:
     """One data record: the message's own encoding behind the µs timestamp."""
     enc = msg.encode()
-    t_us = int(msg.t_pub_s * 1e6) if msg.t_pub_s > 0.0 else 0
+    t_us = int(msg.t_pub_s * 1e6 + 0.5) if msg.t_pub_s > 0.0 else 0
     return _DATA_HEAD.pack(len(enc) + 10, 68, sub_id, t_us) + enc
 
 
@@ -198,7 +198,7 @@ def record_encoder(cls: type[Message]) -> Encoder:
         src = (
             "def enc(sub, m):\n"
             "    t = m.t_pub_s\n"
-            f"    return _pack({size}, 68, sub, int(t * 1e6) if t > 0.0 else 0, "
+            f"    return _pack({size}, 68, sub, int(t * 1e6 + 0.5) if t > 0.0 else 0, "
             f"{cls.MSG_ID}, {cls.VERSION}, t, m.t_sample_s, {args})\n"
         )
         scope: dict = {"_pack": struct.Struct(fmt).pack}

@@ -4,7 +4,9 @@ Interface. The logger *observes* the bus rather than declaring inputs: it record
 that exists, including the executive's own ``health/executive``, ``health/task/*`` and
 ``health/topic/*`` (the timing counters) and topics created after start, and it requires none
 of them. It therefore reads the bus it is given at construction (``ctx.bus``), and declares
-only its output, ``health`` (component ``logger``: level, logged rate, drops, file size).
+only its outputs: ``health`` (component ``logger``: level, logged rate, drops, file size) and
+``health/process`` (the process's CPU time, wall time and memory, every ``health_period_s``,
+so that CPU per simulated second can be computed from the log).
 
 Each run takes the new messages (from one bus queue per topic, decimated to the topic's rate,
 see :mod:`flightstack.logging.recorder`), encodes them as ULog records and hands one chunk to the
@@ -17,12 +19,14 @@ calls it on stop: SIGTERM/SIGINT in ``flightstack run``).
 from __future__ import annotations
 
 import importlib.metadata
+import os
+import resource
 import time
 
 from ..config.logging import LoggingConfig
 from ..core.bus import Bus
 from ..core.executive import Task, TaskBus, TaskTiming
-from ..core.msgs import ComponentHealth
+from ..core.msgs import ComponentHealth, ProcessStats
 from ..gcs.params import ParameterStore
 from ..logging.recorder import FlightRecorder, config_text
 
@@ -32,7 +36,7 @@ WRITER_DROPS, BUS_DROPS, WRITE_ERROR = 1, 2, 4
 class LoggerTask(Task):
     name = "logger"
     inputs = ()  # observes every topic of ``bus`` (see the module docstring)
-    outputs = ("health",)
+    outputs = ("health", "health/process")
 
     def __init__(
         self,
@@ -50,11 +54,13 @@ class LoggerTask(Task):
         self._t_last = 0.0
         self._next_health = 0.0
         self._last_report = (0, 0, 0, 0.0)  # logged, dropped, bus dropped, t
+        self._wall0 = time.monotonic()
         if params is not None:
             params.watch(recorder.param_changed)
 
     def setup(self, bus: TaskBus) -> None:
         self.pub_health = bus.publisher("health", ComponentHealth)
+        self.pub_process = bus.publisher("health/process", ProcessStats)
         self.recorder.rescan()
 
     def step(self, t_s: float) -> None:
@@ -63,6 +69,7 @@ class LoggerTask(Task):
         if t_s >= self._next_health:
             self._next_health = t_s + self.health_period_s
             self._report(t_s)
+            self.pub_process.publish(process_stats(t_s, self._wall0))
 
     def _report(self, t_s: float) -> None:
         s, w = self.recorder.stats, self.recorder.writer.stats
@@ -97,7 +104,22 @@ class LoggerTask(Task):
         self._last_report = (s.messages_logged, s.messages_dropped, s.bus_dropped, t_s)
 
     def shutdown(self) -> None:
+        # the last CPU figure, so that the run's total is in the log however it ended
+        self.pub_process.publish(process_stats(self._t_last, self._wall0))
         self.recorder.close(self._t_last, self.close_timeout_s)
+
+
+def process_stats(t_s: float, wall0: float) -> ProcessStats:
+    """This process's resources now (``os.times`` counts every thread of the process)."""
+    cpu = os.times()
+    return ProcessStats(
+        t_s,
+        t_s,
+        cpu_s=cpu.user + cpu.system,
+        cpu_user_s=cpu.user,
+        wall_s=time.monotonic() - wall0,
+        max_rss_kib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+    )
 
 
 def build_recorder(

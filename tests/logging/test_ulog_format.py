@@ -58,7 +58,7 @@ def test_every_message_class_round_trips_through_pyulog(tmp_path):
     for cls in ALL_MESSAGES:
         ds = log.get_dataset(ulog.format_name(cls))
         d = ds.data
-        assert list(d["timestamp"]) == [int(m.t_pub_s * 1e6) for m in sent[cls]]
+        assert list(d["timestamp"]) == [round(m.t_pub_s * 1e6) for m in sent[cls]]
         assert list(d["t_sample_s"]) == [m.t_sample_s for m in sent[cls]]
         assert set(d["schema_id"]) == {cls.MSG_ID} and set(d["schema_version"]) == {cls.VERSION}
         for f in cls.FIELDS:
