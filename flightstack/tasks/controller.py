@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..control.controller import VehicleController, VehicleRef, kinematic_ee
-from ..control.params import control_params
+from ..control.params import ControlParams, control_params
 from ..control.small import rot_from_quat
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ArmState, EePose, Event, MotorCmd, Reference, State, Wrench
@@ -70,6 +70,7 @@ class ControllerTask(Task):
         self._hold_q_arm = np.zeros(2)
         self._last_ref: Reference | None = None
         self._had_state = False
+        self._new_params: ControlParams | None = None  # from the ground station
 
     def setup(self, bus: TaskBus) -> None:
         self.sub_state = bus.latest("state", State)
@@ -84,6 +85,22 @@ class ControllerTask(Task):
         """Zero the integral terms (for the mission: on the ground, before a take-off)."""
         self.ctl.reset()
 
+    def set_params(self, params: ControlParams) -> None:
+        """New gains (ground station): in force from the next cycle, all of them at once.
+        The integrals keep the force or torque they contribute (bumpless for a new K_I)."""
+        self._new_params = params
+
+    def _apply_params(self, p: ControlParams) -> None:
+        old, ctl = self.params, self.ctl
+        _keep_integral(
+            ctl.position.state.sigma_W, old.position.ki_n_per_m_s, p.position.ki_n_per_m_s
+        )
+        _keep_integral(
+            ctl.attitude.state.int_e_R, old.attitude.ki_nm_per_rad_s, p.attitude.ki_nm_per_rad_s
+        )
+        self.params = ctl.params = p
+        ctl.position.p, ctl.attitude.p = p.position, p.attitude
+
     def select_derivative(self, derivative: str) -> None:
         """Switch the position law's derivative term (``"vehicle"``, ``"end_effector"``, as
         ``control.position.derivative_feedback``) in flight: for the controller comparison."""
@@ -92,6 +109,9 @@ class ControllerTask(Task):
     # ---- one cycle --------------------------------------------------------------------------
 
     def step(self, t_s: float) -> None:
+        if self._new_params is not None:
+            p, self._new_params = self._new_params, None
+            self._apply_params(p)
         stale_s = self.params.stale_s
         st, ee, ref, arm = (
             self.sub_state.get(),
@@ -202,6 +222,11 @@ class ControllerTask(Task):
                 sev = Event.WARNING if lost else Event.INFO
                 text = f"{what} {'stale: safe behaviour' if lost else 'fresh'}"
                 self.pub_event.publish(Event(t_s, t_s, severity=sev, source=self.name, text=text))
+
+
+def _keep_integral(state: np.ndarray, k_old: np.ndarray, k_new: np.ndarray) -> None:
+    """Rescale an integral state so that ``K_I state`` is unchanged (0 where K_I is 0)."""
+    state *= np.divide(k_old, k_new, out=np.zeros(3), where=k_new > 0.0)
 
 
 def _vehicle_ref(ref: Reference) -> VehicleRef:

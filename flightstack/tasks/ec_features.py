@@ -44,6 +44,7 @@ class EcFeaturesTask(Task):
         self.thresholds = thresholds
         self.depth = raw_queue_depth
         self._fx = FeatureExtractor(calibration, thresholds)
+        self._new_thresholds: Thresholds | None = None  # from the ground station
         self.samples = 0  # raw samples processed
         self.invalid = 0  # of which invalid (instrument status)
 
@@ -51,7 +52,14 @@ class EcFeaturesTask(Task):
         self.q_raw = bus.queue("ec/raw", self.depth, EcRaw)
         self.pub = bus.publisher("ec/features", EcFeatures)
 
+    def set_thresholds(self, thresholds: Thresholds) -> None:
+        """New thresholds (ground station), checked by the caller: from the next run on."""
+        self._new_thresholds = thresholds
+
     def step(self, t_s: float) -> None:
+        if self._new_thresholds is not None:
+            self.thresholds, self._new_thresholds = self._new_thresholds, None
+            self._fx = FeatureExtractor(self.calibration, self.thresholds)
         sample, publish = self._fx.sample, self.pub.publish
         for m in self.q_raw.drain():
             self.samples += 1

@@ -34,6 +34,7 @@ from ..core.msgs import ComponentHealth, Event
 from ..gcs.commands import TOPIC as COMMAND_TOPIC
 from ..gcs.commands import OperatorCommand, bus_message_class
 from ..gcs.flight_link import flight_request
+from ..gcs.live import LiveParameters
 from ..gcs.mavlink import mavlink as mv
 from ..gcs.server import GcsServer, KeyChangeRefused
 from ..gcs.signing import KeyFileError, load_key
@@ -77,6 +78,7 @@ class GcsTask(Task):
         self.outputs = ("events", "health") + ((COMMAND_TOPIC,) if self.cmd_cls else ())
         self.view = VehicleView()
         self.commands: list[OperatorCommand] = []  # accepted, for tools and tests
+        self.live: LiveParameters | None = None  # what applies the parameters (factory)
         self._reload = False
         self._next_health = 0.0
         self._refused_mark = 0
@@ -202,10 +204,26 @@ def build_server(cfg: GcsConfig, store) -> GcsServer:
 
 
 def make_gcs_task(ctx, timing: TaskTiming) -> GcsTask:
-    """Factory for ``app.TASK_FACTORIES['gcs']`` (needs ``ctx.bus``)."""
+    """Factory for ``app.TASK_FACTORIES['gcs']`` (needs ``ctx.bus``).
+
+    The parameters the running tasks apply become live here (:mod:`flightstack.gcs.live`):
+    the control gains if a ``controller`` (and ``arm_control``) runs, the EC thresholds if
+    the ``ec`` task does; the others stay read-only.
+    """
     cfg: GcsConfig = ctx.cfg.gcs
     store = shared_parameters(ctx)
     name = f"ground-station link (udp {cfg.link.bind_host}:{cfg.link.bind_port})"
     server = ctx._driver(name, lambda: build_server(cfg, store))
     flight = ctx.task("flight", required=False)  # commands go to it while no mission runs
-    return GcsTask(timing, server, ctx.bus, cfg.signing.key_file, flight=flight)
+    task = GcsTask(timing, server, ctx.bus, cfg.signing.key_file, flight=flight)
+    live = LiveParameters(store, ctx.cfg)
+    controller = ctx.task("controller", required=False)
+    arm_control = ctx.task("arm_control", required=False)
+    if controller is not None or arm_control is not None:
+        live.model = ctx.model()
+        live.control(controller, arm_control)
+    ec = ctx.task("ec", required=False)
+    if ec is not None:
+        live.inspection(ec)
+    task.live = live
+    return task
