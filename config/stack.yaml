@@ -254,6 +254,43 @@ inspection:
     min_crossings: 2           # a weld line needs two crossings at different angles
     position_std_m: 0.001      # error of the probe-tip estimate in contact, per crossing
 
+# The inspection mission: the plan, the preflight checks, the contact supervision and the
+# failsafes (flightstack/mission/, docs/mission.md). Schema: flightstack/config/mission_run.py.
+mission:
+  mission_file: config/missions/pipe_weld.yaml  # from the cwd (kind: mission)
+  plan_file: ""               # from `flightstack plan`; empty: planned at start-up (~1.5 s)
+  auto_start: false           # never on the robot: the ground station starts it. SITL: true
+  start_tolerance_m: 0.05
+  preflight:
+    window_s: 1.0             # link rates measured over 1 s
+    min_rate_ratio: 0.8       # every link at >= 80 % of its rate
+    mocap_rate_hz: 30.0       # the slowest MoCap the stack is tuned for (30-100 Hz)
+    position_std_max_m: 0.005 # estimator converged: 5 mm ...
+    attitude_std_max_rad: 0.02  # ... and ~1 deg (1 sigma)
+    hold_s: 1.0               # all checks pass for 1 s (as flight.ready_time_s)
+    timeout_s: 30.0
+  contact:
+    timeout_s: 3.0            # EC contact within 3 s of the end of the planned push (the dwell
+                              # is 2 s: the spring settles)
+    lost_s: 1.0               # no EC contact for 1 s during the scan: contact lost
+    reapproaches: 1           # one re-approach, then an abort
+    resume_back_s: 2.0        # re-scan the 2 s (2 cm) before the loss
+  failsafe:
+    mocap_lost_s: 0.3         # a 100 Hz MoCap missing 30 frames
+    estimator_unhealthy_s: 0.1
+    tk3_lost_s: 0.05          # 50 IMU frames missing
+    arm_lost_s: 0.3           # 30 arm cycles
+    ec_lost_s: 0.3            # 60 EC samples
+    battery_low_v: 14.0       # 4S pack: 3.5 V per cell under load
+    battery_low_s: 2.0
+    overrun_ratio_max: 0.2    # a fifth of the ticks late (the executive's slips: it fell
+    overrun_sustained_s: 2.0  # behind its clock) for 2 s. A task over its budget in an
+                              # on-time tick is counted in health, not a failsafe
+    retreat_m: 0.10           # the probe 10 cm off the surface first
+    retreat_hold_s: 2.0
+    backoff_m: 0.30           # then 30 cm further, arm folded, and land
+    near_surface_m: 0.15      # a tip within 15 cm of the pipe retreats first
+
 # Schema: flightstack/config/logging.py (every key has a unit and a range, checked at load).
 # Format and layout of the file: flightstack/logging/ulog.py; reading: docs/operations.md.
 # Task: tasks.logger, 250 Hz (short runs: median ~75-180 us; tools/bench/flight_log.py).
@@ -362,6 +399,9 @@ tasks:
   ec_link:    {rate_hz: 500, budget_us: 150, order: 2}     # EC instrument: ec/raw
   arm_link:   {rate_hz: 100, budget_us: 1500, order: 3}    # Dynamixel sync write + sync read
   ukf:        {rate_hz: 1000, budget_us: 500, order: 10}   # state, ee (every IMU sample)
+  mission:    {rate_hz: 50, budget_us: 1000, order: 15}    # mission, events; hands the plan and
+                                                           # its maneuvers to flight (a new
+                                                           # one costs ~10-100 ms once)
   flight:     {rate_hz: 50, budget_us: 500, order: 20}     # motors/control; hands trajectories
                                                            # to the player (a new one costs
                                                            # ~20-80 ms once: docs/flight.md)

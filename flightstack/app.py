@@ -32,6 +32,7 @@ from .tasks.fc_link import FcLink, FcRxTask, FcTxTask
 from .tasks.flight import FlightTask
 from .tasks.gcs import make_gcs_task
 from .tasks.logger import make_logger_task
+from .tasks.mission import make_mission_task
 from .tasks.mocap_link import MocapLinkTask, make_mocap
 from .tasks.reference_player import ReferencePlayerTask
 from .tasks.service import make_service_task
@@ -139,6 +140,7 @@ TASK_FACTORIES: dict[str, TaskFactory] = {
     "controller": lambda ctx, t: ControllerTask(t, ctx.model(), ctx.cfg.control),
     "arm_control": lambda ctx, t: ArmControlTask(t, ctx.model(), ctx.cfg.control),
     "reference_player": lambda ctx, t: ReferencePlayerTask(t, ctx.model(), ctx.cfg.control),
+    "mission": make_mission_task,
     "flight": lambda ctx, t: FlightTask(
         t,
         ctx.model(),

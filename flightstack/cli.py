@@ -50,17 +50,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .core.executive import WiringError
     from .core.validate import ConfigError
     from .tasks.fc_link import LockstepTimeout
+    from .tasks.mission import MissionSetupError
 
     cfg = _load_stack_or_exit(args.config)
     try:
         daemon = build_daemon(cfg, lockstep=args.lockstep)
-    except (UnknownTaskError, DeviceError, WiringError, ConfigError) as e:
+    except (UnknownTaskError, DeviceError, WiringError, ConfigError, MissionSetupError) as e:
         print(f"flightstack: cannot start: {e}", file=sys.stderr)
         return 2
     ex = daemon.executive
     from .daemon.safe_stop import SafeStop
 
-    safe_stop = SafeStop(ex, daemon.context.built.get("flight"))
+    built = daemon.context.built
+    safe_stop = SafeStop(ex, built.get("flight"), mission=built.get("mission"))
 
     def on_signal(signum, frame):  # acted upon after the current tick (SafeStop.done)
         safe_stop.request()
@@ -89,13 +91,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_sitl(args: argparse.Namespace) -> int:
     from .sitl import SitlOptions, run_sitl
 
-    print(
-        "flightstack sitl: the simulated robot and the daemon fly in lockstep: motor start, "
-        "take-off to the hover height, hover, landing, motor stop. The pipe inspection itself "
-        "is not flown yet: the mission state machine that plays the planner's trajectory and "
-        "watches contact is still missing (issue 10).",
-        file=sys.stderr,
-    )
     opts = SitlOptions(
         scenario=args.scenario,
         seed=args.seed,
@@ -136,7 +131,9 @@ def make_parser() -> argparse.ArgumentParser:
     sitl = sub.add_parser("sitl", help="fly the pipe inspection in software-in-the-loop")
     sitl.add_argument("--scenario", default="nominal", help="name in config/scenarios or path")
     sitl.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
-    sitl.add_argument("--duration", type=float, default=35.0, help="simulated s (0: no limit)")
+    sitl.add_argument(
+        "--duration", type=float, default=400.0, help="simulated s at most (0: no limit)"
+    )
     sitl.add_argument("--realtime", action="store_true", help="wall clock instead of lockstep")
     sitl.add_argument("--out", type=Path, default=None, help="run folder (runs/<time>)")
     sitl.add_argument("--config", default=DEFAULT_STACK)

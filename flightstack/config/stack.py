@@ -19,6 +19,7 @@ from .gcs import GcsConfig
 from .inspection import InspectionConfig
 from .links import LinksConfig
 from .logging import LoggingConfig
+from .mission_run import MissionRunConfig
 
 
 @dataclass(frozen=True)
@@ -67,6 +68,8 @@ class StackConfig:
     logging: LoggingConfig
     gcs: GcsConfig
     tasks: dict[str, TaskTiming]
+    # Optional: a daemon without a mission task (bench rigs, the link tests) has none.
+    mission: MissionRunConfig | None = None
 
 
 def load_stack(path: str | Path) -> StackConfig:

@@ -5,6 +5,7 @@
     idle --TAKEOFF (or auto, once ready)--> motor_start --all six spin, ramp done--> takeoff
     takeoff --climb played--> hover --LAND (or auto, after hover_time_s)--> landing
     hover --fly(trajectory)--> maneuver --played--> hover
+    maneuver --fly(trajectory)--> maneuver (the new one replaces the one playing)
     landing --descent played, vehicle still--> motor_stop --no motor spins--> idle
     any phase with motors turning --motor emergency / a motor stops--> failed
 
@@ -145,10 +146,13 @@ class FlightSequence:
         self._commands.append(Command(cmd))
 
     def fly(self, traj: Trajectory, hold: RefPoint | None) -> None:
-        """Queue ``traj`` to be played from the hover (a mission's trajectory). It must start
-        at the pose held (``hold``, the player's last reference); raises TrajectoryError."""
-        if self.phase is not Phase.HOVER or hold is None:
-            raise TrajectoryError(f"a trajectory can only be flown from the hover ({self.phase})")
+        """Queue ``traj`` to be played from the hover, or instead of the maneuver playing (a
+        mission's trajectory, a failsafe's). It must start at the pose held (``hold``, the
+        player's last reference); raises TrajectoryError."""
+        if self.phase not in (Phase.HOVER, Phase.MANEUVER) or hold is None:
+            raise TrajectoryError(
+                f"a trajectory can only be flown from the hover or a maneuver ({self.phase})"
+            )
         k0 = traj.knot(0)
         dp = float(np.linalg.norm(k0.p_W_R - hold.p_W_R))
         da = float(np.linalg.norm(quat_error(hold.q_W_R, k0.q_W_R)))
@@ -254,6 +258,11 @@ class FlightSequence:
             self._begin_landing(i, out)
 
     def _maneuver(self, i: FlightInputs, out: FlightOutput) -> None:
+        if self._to_fly is not None:
+            self._play(self._to_fly, out)
+            self._to_fly = None
+            out.events.append((INFO, "maneuver replaced"))
+            return
         if i.played:
             self._enter(Phase.HOVER, i.t_s, out)
             self._hover(i, out)

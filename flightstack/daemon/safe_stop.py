@@ -6,6 +6,10 @@ motors on but on the ground, they are stopped; otherwise the daemon stops at onc
 signal, or ``timeout_s`` of stack time without reaching the ground, stops the daemon at once:
 its tk3 link then sends the stop frame (the motors stop wherever the vehicle is), which is the
 operator's explicit choice or the last resort.
+
+With a mission flying, the first signal is the mission's abort instead (the failsafe's
+retreat from the pipe, then the landing: :mod:`flightstack.mission.machine`): a plain landing
+would first play the plan to its end.
 """
 
 from __future__ import annotations
@@ -16,9 +20,10 @@ from ..control.flight_sequence import AIRBORNE, MOTORS_ON, Command, Phase
 
 
 class SafeStop:
-    def __init__(self, executive, flight=None, timeout_s: float = 60.0):
+    def __init__(self, executive, flight=None, timeout_s: float = 60.0, mission=None):
         self.executive = executive
         self.flight = flight  # the FlightTask, or None when the daemon runs without one
+        self.mission = mission  # the MissionTask, or None
         self.timeout_s = timeout_s
         self.requests = 0
         self._deadline_s: float | None = None
@@ -37,7 +42,10 @@ class SafeStop:
         now = self.executive.clock.now()
         if self._deadline_s is None:
             self._deadline_s = now + self.timeout_s
-            if phase in AIRBORNE:
+            if self.mission is not None and self.mission.flying:
+                self._say(f"stop requested in {self.mission.phase.value}: mission abort")
+                self.mission.abort("stop requested")
+            elif phase in AIRBORNE:
                 self._say(f"stop requested in {phase.value}: landing first")
                 self.flight.command(Command.LAND)
             elif phase in MOTORS_ON:

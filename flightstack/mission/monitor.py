@@ -1,0 +1,98 @@
+"""What the mission watches, as pure functions of measured ages, rates and counters.
+
+:class:`LinkRates` turns message counts sampled at the mission's rate into rates over a
+sliding window (preflight: every link at ``min_rate_ratio`` of its rate or more).
+:class:`FaultMonitor` turns ages and flags into the failsafe conditions, each with its own
+persistence (a condition must hold for its time before it is a fault): MoCap lost,
+estimator unhealthy, tk3 link lost, arm fault, EC instrument lost, battery low, sustained
+executive overruns. Once raised, a fault stays raised (the failsafe does not undo itself).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+from ..config.mission_run import FailsafeConfig
+
+
+class LinkRates:
+    """Rates of counted streams over the last ``window_s``."""
+
+    def __init__(self, window_s: float):
+        self.window_s = window_s
+        self._hist: deque[tuple[float, dict[str, int]]] = deque()
+
+    def update(self, t_s: float, counts: dict[str, int]) -> None:
+        self._hist.append((t_s, dict(counts)))
+        while len(self._hist) > 2 and t_s - self._hist[1][0] >= self.window_s:
+            self._hist.popleft()
+
+    def rates(self) -> dict[str, float] | None:
+        """Rate of every stream, Hz; None until a whole window has been seen."""
+        if len(self._hist) < 2:
+            return None
+        (t0, c0), (t1, c1) = self._hist[0], self._hist[-1]
+        if t1 - t0 < self.window_s * 0.999:
+            return None
+        return {k: (c1[k] - c0.get(k, 0)) / (t1 - t0) for k in c1}
+
+
+def rate_failures(
+    rates: dict[str, float] | None, expected_hz: dict[str, float], ratio: float
+) -> list[str]:
+    if rates is None:
+        return ["link rates: still measuring"]
+    return [
+        f"{name} at {rates.get(name, 0.0):.0f} Hz < {ratio:.0%} of {hz:g} Hz"
+        for name, hz in expected_hz.items()
+        if rates.get(name, 0.0) < ratio * hz
+    ]
+
+
+@dataclass
+class Measured:
+    """What the task measured this cycle (ages in s; inf when never received)."""
+
+    t_s: float
+    mocap_age_s: float  # vehicle body
+    state_healthy: bool
+    imu_age_s: float
+    arm_bad: bool  # arm/state stale, not ok, or a servo hardware error
+    ec_age_s: float
+    battery_v: float  # 0: unknown
+    overrun_ratio: float  # of the executive's ticks over the last report period
+
+
+class FaultMonitor:
+    """Failsafe conditions with their persistence; ``active`` lists the faults raised."""
+
+    def __init__(self, cfg: FailsafeConfig):
+        self.cfg = cfg
+        self.active: list[str] = []
+        self._since: dict[str, float] = {}
+
+    def update(self, m: Measured) -> tuple[str, ...]:
+        c = self.cfg
+        # The ages carry their own persistence; the flags need a timer.
+        self._raise_if("mocap lost", m.mocap_age_s > c.mocap_lost_s)
+        self._raise_if("tk3 link lost", m.imu_age_s > c.tk3_lost_s)
+        self._raise_if("EC instrument lost", m.ec_age_s > c.ec_lost_s)
+        self._persist(m.t_s, "estimator unhealthy", not m.state_healthy, c.estimator_unhealthy_s)
+        self._persist(m.t_s, "arm fault", m.arm_bad, c.arm_lost_s)
+        low = 0.0 < m.battery_v < c.battery_low_v
+        self._persist(m.t_s, "battery low", low, c.battery_low_s)
+        overruns = m.overrun_ratio > c.overrun_ratio_max
+        self._persist(m.t_s, "executive overruns", overruns, c.overrun_sustained_s)
+        return tuple(self.active)
+
+    def _persist(self, t_s: float, name: str, cond: bool, hold_s: float) -> None:
+        if not cond:
+            self._since.pop(name, None)
+            return
+        t0 = self._since.setdefault(name, t_s)
+        self._raise_if(name, t_s - t0 >= hold_s)
+
+    def _raise_if(self, name: str, cond: bool) -> None:
+        if cond and name not in self.active:
+            self.active.append(name)

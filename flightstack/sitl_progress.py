@@ -1,0 +1,80 @@
+"""What ``flightstack sitl`` shows while the mission flies: phases, events, simulated time.
+
+A Zenoh subscriber (loopback, to the daemon's own listen endpoint) on ``mission``, ``events``
+and ``health/executive``; :meth:`MissionWatch.poll` prints the mission's events as they come
+and a progress line every ``every_s`` of simulated time, and says when the mission is over
+(``completed`` or ``aborted``), so the launcher can end the run.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+
+from .core.msgs import Event, ExecutiveStats, MessageFormatError, MissionStatus, decode_any
+from .core.zenoh_session import open_session
+
+FINAL = ("completed", "aborted")
+SOURCES = ("mission", "flight")  # whose events are shown (the rest is in the log)
+
+
+class MissionWatch:
+    def __init__(self, endpoint: str, namespace: str, every_s: float = 10.0, out=sys.stderr):
+        self.out = out
+        self.every_s = every_s
+        self._lock = threading.Lock()
+        self._events: list[Event] = []
+        self.status: MissionStatus | None = None
+        self.executive: ExecutiveStats | None = None
+        self.t_sim_s = 0.0
+        self._next_line = 0.0
+        self._t_wall0 = time.monotonic()
+        self._session = open_session([], [endpoint])
+        self._subs = [
+            self._session.declare_subscriber(f"{namespace}/{topic}", self._on)
+            for topic in ("mission", "events", "health/executive")
+        ]
+
+    def _on(self, sample) -> None:
+        try:
+            msg = decode_any(sample.payload.to_bytes())
+        except MessageFormatError:
+            return
+        with self._lock:
+            self.t_sim_s = max(self.t_sim_s, msg.t_pub_s)
+            if isinstance(msg, MissionStatus):
+                self.status = msg
+            elif isinstance(msg, Event):
+                self._events.append(msg)
+            elif isinstance(msg, ExecutiveStats):
+                self.executive = msg
+
+    @property
+    def finished(self) -> bool:
+        with self._lock:
+            return self.status is not None and self.status.phase in FINAL
+
+    def poll(self) -> None:
+        with self._lock:
+            events, self._events = self._events, []
+            st, t = self.status, self.t_sim_s
+        for e in events:
+            if e.source in SOURCES or e.severity >= Event.WARNING:
+                tag = ("", "warning: ", "error: ")[min(e.severity, 2)]
+                print(f"  [{e.t_pub_s:7.2f} s] {e.source}: {tag}{e.text}", file=self.out)
+        if st is not None and t >= self._next_line:
+            self._next_line = t + self.every_s
+            wall = time.monotonic() - self._t_wall0
+            print(
+                f"  [{t:7.2f} s] phase {st.phase} ({st.phase_time_s:.0f} s), "
+                f"{t / wall:.2f}x real time"
+                if wall > 0
+                else "",
+                file=self.out,
+            )
+
+    def close(self) -> None:
+        for s in self._subs:
+            s.undeclare()
+        self._session.close()

@@ -1,0 +1,448 @@
+"""The mission task (50 Hz): runs the inspection mission and its failsafes.
+
+Binds :mod:`flightstack.mission` to the bus. It reads ``state``, ``ref`` (the segment
+being played), ``ec/features`` (contact), ``arm/state``, ``imu``, ``mocap/othex``, ``ec/raw``
+and ``battery`` (ages and link rates), observes ``health/executive`` (overruns) and the
+operator's ``mission/cmd`` on the daemon's bus (published by the ground-station task when
+there is one, so they are not declared inputs), and publishes ``mission`` (phase, active
+failsafe) and ``events``.
+
+It acts through the flight task, like the flight task acts through the player:
+``FlightTask.command`` (take-off, land, stop) and ``FlightTask.fly`` (the transfer, the plan,
+a re-approach, a failsafe's retreat; trajectories built by :mod:`flightstack.mission.maneuvers`).
+It must run before the flight task in the tick (``order``).
+
+**The plan** is read from ``mission.plan_file`` (written by ``flightstack plan``) or, when
+that is empty, planned at start-up from ``mission.mission_file`` (about 1.5 s, before the
+executive starts). A plan that does not load or fails the nominal-model check stops the
+start-up with the reason (:class:`MissionSetupError`).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config.mission import MissionConfig, load_mission
+from ..config.mission_run import MissionRunConfig
+from ..control.flight_sequence import MOTORS_ON, Command
+from ..core.bus import Bus
+from ..core.executive import Task, TaskBus, TaskTiming
+from ..core.msgs import (
+    ArmState,
+    Battery,
+    EcFeatures,
+    EcRaw,
+    Event,
+    ExecutiveStats,
+    Imu,
+    MissionCommand,
+    MissionStatus,
+    MocapPose,
+    Reference,
+    State,
+)
+from ..mission.machine import (
+    FINAL,
+    OWN_SEGMENTS,
+    Maneuver,
+    MissionInputs,
+    MissionMachine,
+    MissionParams,
+    MissionPhase,
+    Operator,
+)
+from ..mission.maneuvers import Generators, reapproach, retreat, transfer
+from ..mission.monitor import FaultMonitor, LinkRates, Measured, rate_failures
+from ..planning.pipe import Pipe
+from ..reference.check import check_trajectory
+from ..reference.generators import MotionLimits
+from ..reference.trajectory import Trajectory, TrajectoryError
+from .controller import is_fresh
+from .flight import FlightTask
+
+INF = math.inf
+OPERATOR = {
+    MissionCommand.START: Operator.START,
+    MissionCommand.ABORT: Operator.ABORT,
+    MissionCommand.LAND: Operator.LAND,
+}
+
+
+class MissionSetupError(RuntimeError):
+    """The mission or its plan cannot be flown (named file, reason)."""
+
+
+@dataclass(frozen=True)
+class LoadedPlan:
+    trajectory: Trajectory
+    segment_names: dict[int, str]
+    source: str  # file, or "planned at start-up"
+
+
+class MissionTask(Task):
+    name = "mission"
+    inputs = (
+        "state",
+        "ref",
+        "ec/features",
+        "arm/state",
+        "imu",
+        "mocap/othex",
+        "ec/raw",
+        "battery",
+    )
+    outputs = ("mission", "events")
+
+    def __init__(
+        self,
+        timing: TaskTiming,
+        model,
+        cfg: MissionRunConfig,
+        mission: MissionConfig,
+        plan: LoadedPlan,
+        flight: FlightTask,
+        bus: Bus,
+        limits: MotionLimits,
+        sample_hz: float,
+        expected_hz: dict[str, float],
+        calibration_loaded: bool,
+        stale_s: float,
+        name: str | None = None,
+    ):
+        super().__init__(timing, name)
+        self.cfg = cfg
+        self.mission = mission
+        self.plan = plan
+        self.flight = flight
+        self.bus = bus
+        self.gen = Generators(model, limits, sample_hz)
+        self.expected_hz = expected_hz
+        self.calibration_loaded = calibration_loaded
+        self.stale_s = stale_s
+        pipe = mission.pipe
+        self.pipe = Pipe.from_survey(
+            pipe.center_W_m, pipe.axis_yaw_rad, pipe.axis_pitch_rad, pipe.diameter_m,
+            pipe.length_m,
+        )  # fmt: skip
+        self.machine = MissionMachine(
+            MissionParams(
+                auto_start=cfg.auto_start,
+                preflight_hold_s=cfg.preflight.hold_s,
+                preflight_timeout_s=cfg.preflight.timeout_s,
+                contact_timeout_s=cfg.contact.timeout_s,
+                contact_lost_s=cfg.contact.lost_s,
+                reapproaches=cfg.contact.reapproaches,
+                resume_back_s=cfg.contact.resume_back_s,
+            )
+        )
+        self.monitor = FaultMonitor(cfg.failsafe)
+        self.rates = LinkRates(cfg.preflight.window_s)
+        self._flying: Trajectory | None = None  # the trajectory last handed to the flight task
+        self._plan_offset: float | None = None  # t in _flying - t in the plan, plan parts only
+        self._mocap_t = -INF  # capture time of the last tracked vehicle MoCap
+        self._exec_last: tuple[int, int] | None = None
+        self._imu_last: tuple[int, int] | None = None  # (seq, messages published)
+        self._requests: list[Operator] = []
+        self._announced = False
+        self._overrun_ratio = 0.0
+
+    def setup(self, bus: TaskBus) -> None:
+        self.sub = {
+            "state": bus.latest("state", State),
+            "ref": bus.latest("ref", Reference),
+            "ec": bus.latest("ec/features", EcFeatures),
+            "arm": bus.latest("arm/state", ArmState),
+            "imu": bus.latest("imu", Imu),
+            "mocap": bus.latest("mocap/othex", MocapPose),
+            "ec_raw": bus.latest("ec/raw", EcRaw),
+            "battery": bus.latest("battery", Battery),
+        }
+        self.sub_exec = self.bus.latest("health/executive", ExecutiveStats)
+        self.q_cmd = self.bus.queue("mission/cmd", 8, MissionCommand)
+        self.pub_status = bus.publisher("mission", MissionStatus)
+        self.pub_event = bus.publisher("events", Event)
+
+    # ---- one cycle --------------------------------------------------------------------------
+
+    @property
+    def phase(self) -> MissionPhase:
+        return self.machine.phase
+
+    @property
+    def flying(self) -> bool:
+        """The mission has commanded the take-off and is not over."""
+        return self.machine.phase not in (MissionPhase.WAITING, MissionPhase.PREFLIGHT, *FINAL)
+
+    def abort(self, why: str) -> None:
+        """Abort as the operator would (the daemon's safe stop); acted on at the next run."""
+        self._requests.append(Operator.ABORT)
+
+    def step(self, t_s: float) -> None:
+        m = self.machine
+        if not self._announced:  # the log says what was planned (metrics: passes expected)
+            self._announced = True
+            self._event(t_s, Event.INFO, self._plan_text())
+        measured = self._measure(t_s)
+        # Failsafes watch the flight, from the take-off command on (before it, the preflight
+        # checks judge the same quantities and the vehicle is on the ground).
+        watching = m.phase not in (MissionPhase.WAITING, MissionPhase.PREFLIGHT)
+        faults = self.monitor.update(measured) if watching else ()
+        ec = self.sub["ec"].get()
+        ec_contact = bool(ec is not None and t_s - ec.t_sample_s <= self.stale_s and ec.contact)
+        segment, plan_t = self._segment(t_s)
+        preflight = m.phase is MissionPhase.PREFLIGHT
+        ops = tuple(OPERATOR[c.action] for c in self.q_cmd.drain() if c.action in OPERATOR)
+        ops, self._requests = ops + tuple(self._requests), []
+        out = m.step(
+            MissionInputs(
+                t_s=t_s,
+                flight=self.flight.phase,
+                flight_failure=self.flight.seq.failure,
+                played=self._flying is not None and self.flight.player.has_played(self._flying),
+                segment=segment,
+                plan_time_s=plan_t,
+                preflight_failures=self._preflight(t_s) if preflight else (),
+                faults=faults,
+                ec_contact=ec_contact,
+                operator=ops,
+            )
+        )
+        if out.maneuver is not None:
+            self._fly(t_s, out.maneuver, out.resume_at_s)
+        if out.flight is not None:
+            self.flight.command(out.flight)
+        for severity, text in out.events:
+            self._event(t_s, severity, text)
+        self.pub_status.publish(
+            MissionStatus(
+                t_s,
+                t_s,
+                phase=m.phase.value,
+                failsafe=m.abort_reason[:24],
+                phase_time_s=t_s - m.since_s,
+                armed=self.flight.phase in MOTORS_ON,
+            )
+        )
+
+    def _plan_text(self) -> str:
+        names = self.plan.segment_names.values()
+        passes = sum(1 for n in names if n.startswith("pass"))
+        tr = self.plan.trajectory
+        contact = float(np.sum(np.diff(tr.t_s)[tr.in_contact[:-1]]))
+        return (
+            f"plan: {passes} passes, {tr.duration_s:.1f} s, {contact:.1f} s of contact "
+            f"({self.plan.source})"
+        )
+
+    # ---- what the machine is told -----------------------------------------------------------
+
+    def _counts(self) -> dict[str, int]:
+        bus = self.bus
+        return {
+            name: bus.topic_stats(topic).published
+            for name, topic in (
+                ("imu", "imu"),
+                ("mocap", "mocap/othex"),
+                ("arm", "arm/state"),
+                ("ec", "ec/raw"),
+            )
+        }
+
+    def _measure(self, t_s: float) -> Measured:
+        s = self.sub
+        mc = s["mocap"].get()
+        if mc is not None and mc.tracked:
+            self._mocap_t = max(self._mocap_t, mc.t_sample_s)
+        st, arm, imu, raw = s["state"].get(), s["arm"].get(), s["imu"].get(), s["ec_raw"].get()
+        bat = s["battery"].get()
+        ex = self.sub_exec.get()
+        if ex is not None:
+            # Late ticks (slips: the executive fell behind its clock) are what endangers the
+            # control; a task over its budget within an on-time tick does not. In lockstep
+            # the clock waits for the stack: no slip.
+            if self._exec_last is not None and ex.ticks > self._exec_last[0]:
+                d_ticks = ex.ticks - self._exec_last[0]
+                self._overrun_ratio = (ex.slips - self._exec_last[1]) / d_ticks
+            self._exec_last = (ex.ticks, ex.slips)
+        counts = self._counts()
+        self.rates.update(t_s, counts)
+        return Measured(
+            t_s=t_s,
+            mocap_age_s=t_s - self._mocap_t,
+            state_healthy=bool(is_fresh(st, t_s, self.stale_s) and st.healthy),
+            imu_age_s=self._imu_gap_s(t_s, imu, counts["imu"]),
+            arm_bad=not (is_fresh(arm, t_s, self.stale_s) and arm.ok and not arm.hw_error.any()),
+            ec_age_s=t_s - raw.t_sample_s if raw is not None else INF,
+            battery_v=bat.voltage_v if bat is not None else 0.0,
+            overrun_ratio=self._overrun_ratio,
+        )
+
+    def _imu_gap_s(self, t_s: float, imu: Imu | None, published: int) -> float:
+        """How long the IMU stream has been missing: its age on the wall clock, and, since in
+        lockstep the IMU *is* the clock (a gap does not age anything), the frames the board's
+        sequence numbers say were lost since the last cycle, at the IMU rate."""
+        if imu is None:
+            return INF
+        gap_s = t_s - imu.t_sample_s
+        if self._imu_last is not None:
+            missing = (imu.seq - self._imu_last[0]) - (published - self._imu_last[1])
+            gap_s = max(gap_s, missing / self.expected_hz["imu"])
+        self._imu_last = (imu.seq, published)
+        return gap_s
+
+    def _preflight(self, t_s: float) -> tuple[str, ...]:
+        pf = self.cfg.preflight
+        fails = rate_failures(self.rates.rates(), self.expected_hz, pf.min_rate_ratio)
+        st = self.sub["state"].get()
+        if not (is_fresh(st, t_s, self.stale_s) and st.healthy):
+            fails.append("estimator not healthy")
+        else:
+            pos_std = math.sqrt(float(st.cov_diag[:3].max()))
+            att_std = math.sqrt(float(st.cov_diag[6:9].max()))
+            if pos_std > pf.position_std_max_m or att_std > pf.attitude_std_max_rad:
+                fails.append(
+                    f"estimator not converged (std {pos_std * 1e3:.1f} mm, "
+                    f"{math.degrees(att_std):.2f} deg)"
+                )
+        if not self.calibration_loaded:
+            fails.append("no EC calibration")
+        bat = self.sub["battery"].get()
+        if bat is not None and 0.0 < bat.voltage_v < self.cfg.failsafe.battery_low_v:
+            fails.append(f"battery {bat.voltage_v:.1f} V low")
+        return tuple(fails)
+
+    def _segment(self, t_s: float) -> tuple[str | None, float | None]:
+        """The segment being played and its plan time, if it is the mission's trajectory."""
+        ref = self.sub["ref"].get()
+        player = self.flight.player
+        if self._flying is None or player.trajectory is not self._flying or ref is None:
+            return None, None
+        name = OWN_SEGMENTS.get(ref.segment) or self.plan.segment_names.get(ref.segment)
+        if name is None:
+            return None, None
+        plan_t = None
+        if self._plan_offset is not None and ref.segment not in OWN_SEGMENTS:
+            t_traj = ref.t_sample_s - player.t_start_s + self._flying.t0_s
+            plan_t = t_traj - self._plan_offset
+        return name, plan_t
+
+    # ---- what the machine asks --------------------------------------------------------------
+
+    def _fly(self, t_s: float, maneuver: Maneuver, resume_at_s: float) -> None:
+        held = self.flight.player.last
+        if held is None:
+            self._event(t_s, Event.ERROR, f"{maneuver.value}: no reference held")
+            return
+        g, plan = self.gen, self.plan.trajectory
+        offset: float | None = None
+        if maneuver is Maneuver.TRANSFER:
+            traj = transfer(g, self.flight.tip, held, plan)
+        elif maneuver is Maneuver.PLAN:
+            traj, offset = plan, 0.0
+        elif maneuver is Maneuver.REAPPROACH:
+            c = self.mission.contact
+            traj, offset = reapproach(g, held, plan, resume_at_s, c.standoff_m + c.preload_depth_m)
+        else:
+            fs = self.cfg.failsafe
+            traj = retreat(
+                g,
+                self.flight.tip,
+                held,
+                self.pipe,
+                np.array(self.mission.departure.q_arm_rad),
+                fs.retreat_m,
+                fs.retreat_hold_s,
+                fs.backoff_m,
+                fs.near_surface_m,
+            )
+        try:
+            self.flight.fly(traj)
+        except TrajectoryError as e:
+            self._event(t_s, Event.ERROR, f"{maneuver.value} refused: {e}")
+            if maneuver is Maneuver.RETREAT:  # the vehicle lands from where it is
+                self.flight.command(Command.LAND)
+            return
+        self._flying, self._plan_offset = traj, offset
+
+    def _event(self, t_s: float, severity: int, text: str) -> None:
+        self.pub_event.publish(Event(t_s, t_s, severity=severity, source=self.name, text=text[:96]))
+
+
+# ---- factory ---------------------------------------------------------------------------------
+
+
+def load_plan(cfg: MissionRunConfig, mission: MissionConfig, ctx) -> LoadedPlan:
+    """The plan of the mission: from ``plan_file``, or planned now."""
+    if cfg.plan_file:
+        from ..reference.io import read_trajectory
+
+        try:
+            traj, meta = read_trajectory(cfg.plan_file)
+        except (OSError, TrajectoryError) as e:
+            raise MissionSetupError(f"mission.plan_file {cfg.plan_file}: {e}") from e
+        if meta.get("mission") != mission.name:
+            raise MissionSetupError(
+                f"mission.plan_file {cfg.plan_file}: planned for mission "
+                f"'{meta.get('mission')}', not '{mission.name}' ({cfg.mission_file})"
+            )
+        names = {}
+        for item in meta.get("segments", "").split(";"):
+            k, sep, v = item.partition("=")
+            if sep:
+                names[int(k)] = v
+        plan = LoadedPlan(traj, names, cfg.plan_file)
+    else:
+        from ..config.robot import load_robot
+        from ..planning.errors import PlanningError
+        from ..planning.planner import Planner
+
+        print(f"mission: planning {mission.name} ({cfg.mission_file})", file=sys.stderr)
+        try:
+            p = Planner(ctx.model(), load_robot(ctx.robot_path), ctx.cfg.control, mission).plan()
+        except PlanningError as e:
+            raise MissionSetupError(f"mission {cfg.mission_file}: cannot be planned: {e}") from e
+        plan = LoadedPlan(p.trajectory, dict(enumerate(p.segment_names)), "planned at start-up")
+        print(
+            f"mission: planned {p.trajectory.duration_s:.1f} s, "
+            f"{p.summary['contact_s']:.1f} s of contact",
+            file=sys.stderr,
+        )
+    problems = check_trajectory(ctx.model(), plan.trajectory)
+    if problems:
+        raise MissionSetupError(f"mission plan ({plan.source}): " + "; ".join(problems[:3]))
+    return plan
+
+
+def make_mission_task(ctx, timing: TaskTiming) -> MissionTask:
+    cfg = ctx.cfg.mission
+    if cfg is None:
+        raise MissionSetupError("config tasks.mission: the stack config has no mission section")
+    mission = load_mission(cfg.mission_file)
+    plan = load_plan(cfg, mission, ctx)
+    links = ctx.cfg.links
+    arm_timing = ctx.cfg.tasks.get("arm_link")
+    expected = {
+        "imu": float(links.tk3.imu_rate_hz),
+        "mocap": float(cfg.preflight.mocap_rate_hz),
+        "arm": float(arm_timing.rate_hz) if arm_timing is not None else 0.0,
+        "ec": float(links.ec.rate_hz),
+    }
+    ref = ctx.cfg.control.reference
+    return MissionTask(
+        timing,
+        ctx.model(),
+        cfg,
+        mission,
+        plan,
+        ctx.task("flight"),
+        ctx.bus,
+        MotionLimits.from_config(ref),
+        float(ref.sample_hz),
+        expected,
+        calibration_loaded=ctx.task("ec", required=False) is not None,
+        stale_s=ctx.cfg.flight.stale_s,
+    )
