@@ -285,11 +285,32 @@ class Executive:
         self._stop = True
 
     def shutdown(self) -> None:
-        for t in reversed(self.tasks):
-            try:
-                t.shutdown()
-            except Exception:
-                traceback.print_exc()
+        """Shut the tasks down in reverse order, those that record or forward what the others
+        say (``shutdown_last = True``: the logger, the ground-station link) after all the
+        others: what the others publish while they stop, and the executive's closing event,
+        are then in the log and reach the ground station."""
+        tasks = list(reversed(self.tasks))
+        last = [t for t in tasks if getattr(t, "shutdown_last", False)]
+        first = [t for t in tasks if t not in last]
+
+        def event(severity: int, source: str, text: str) -> None:
+            if self._started:  # the publisher exists once started
+                t = self.clock.now()
+                e = Event(t, t, severity=severity, source=source, text=text[:96])
+                self._pub_event.publish(e)
+
+        failed = 0
+        for group in (first, last):
+            for task in group:
+                try:
+                    task.shutdown()
+                except Exception as e:
+                    failed += 1
+                    traceback.print_exc()
+                    event(Event.ERROR, task.name, f"shutdown: {type(e).__name__}: {e}")
+            if group is first:
+                text = f"{len(first)} task(s) stopped" + (f", {failed} failed" if failed else "")
+                event(Event.ERROR if failed else Event.INFO, "executive", text)
 
     # ---- statistics -------------------------------------------------------------------------
 

@@ -57,6 +57,7 @@ REFUSALS = 1  # health flag: packets or commands were refused in the last period
 class GcsTask(Task):
     name = "gcs"
     inputs = ()  # observes the topics of LATEST, `health` and `events` (module docstring)
+    shutdown_last = True  # after the others: their last events still reach the operator
 
     def __init__(
         self,
@@ -194,7 +195,15 @@ class GcsTask(Task):
         )
 
     def shutdown(self) -> None:
-        self.server.close()
+        """The events published since the last run (the other tasks stopping: they shut down
+        first) as STATUSTEXT, then the socket is closed."""
+        try:
+            if hasattr(self, "q_events"):  # set up (not a start-up that failed before)
+                self.server.send_events(self.q_events.drain(), self.view.t_s)
+        except OSError:
+            pass  # the network is gone: nothing to tell anyone
+        finally:
+            self.server.close()
 
 
 def build_server(cfg: GcsConfig, store) -> GcsServer:

@@ -13,7 +13,8 @@ see :mod:`flightstack.logging.recorder`), encodes them as ULog records and hands
 writer thread; the cost is this task's execution time in ``health/task/logger``. Parameters
 changed at run time (from the ground station) are recorded as ULog parameter changes.
 ``shutdown`` records what is left and the final counters and closes the file (the executive
-calls it on stop: SIGTERM/SIGINT in ``flightstack run``).
+calls it on stop: SIGTERM/SIGINT in ``flightstack run``), after every other task's shutdown
+(``shutdown_last``), so that the events of the links stopping are in the log.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ class LoggerTask(Task):
     name = "logger"
     inputs = ()  # observes every topic of ``bus`` (see the module docstring)
     outputs = ("health", "health/process")
+    shutdown_last = True  # after the others: the log holds what they publish as they stop
 
     def __init__(
         self,
@@ -105,7 +107,8 @@ class LoggerTask(Task):
 
     def shutdown(self) -> None:
         # the last CPU figure, so that the run's total is in the log however it ended
-        self.pub_process.publish(process_stats(self._t_last, self._wall0))
+        if hasattr(self, "pub_process"):  # set up (not a start-up that failed before)
+            self.pub_process.publish(process_stats(self._t_last, self._wall0))
         self.recorder.close(self._t_last, self.close_timeout_s)
 
 

@@ -87,6 +87,14 @@ def test_daemon_reports_ready_pings_the_watchdog_and_stops_on_sigterm(tmp_path):
     assert log.msg_info_dict["clock"] == "wall"
     assert log.get_dataset("health_executive").data["ticks"][-1] > 500  # slips not counted
     assert log.initial_parameters["logging.flush_period_s"] == 0.5
+    # The logger stops after the other tasks: the run's last event, the executive's closing
+    # one (published once the service task had stopped), is in the log, as is the last CPU
+    # figure of the process.
+    assert log.logged_messages[-1].message == "executive: 1 task(s) stopped"
+    events = log.get_dataset("events").data
+    assert events["timestamp"][-1] >= log.get_dataset("health_executive").data["timestamp"][-1]
+    cpu = log.get_dataset("health_process").data["cpu_s"]
+    assert len(cpu) >= 2 and cpu[-1] > cpu[0] > 0.0
 
 
 @pytest.mark.parametrize(

@@ -103,4 +103,5 @@ def test_parameters_config_and_events(run):
     assert log.msg_info_dict["logger_finished"] == 1
     assert log.msg_info_dict["logger_messages_dropped"] == 0
     texts = [(m.log_level_str(), m.message) for m in log.logged_messages]
-    assert texts == [("WARNING", "probe: w")] * 2
+    # the probe's warnings, then the executive's closing event (the logger stops last)
+    assert texts == [("WARNING", "probe: w")] * 2 + [("INFO", "executive: 3 task(s) stopped")]
