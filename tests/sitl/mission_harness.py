@@ -1,0 +1,99 @@
+"""Fly a (short) inspection mission in lockstep SITL, with faults, and read what happened.
+
+The mission is ``config/missions/pipe_weld.yaml`` cut to one shorter pass (the failsafe tests
+need the vehicle in contact, not the whole raster); the scenario is ``nominal`` resolved, with
+the faults and changes of the test; the stack is ``config/stack.yaml`` with the test's
+changes. The run goes through ``flightstack.sitl.run_sitl``, as ``tools/sitl`` does, and the
+test reads the run's ``metrics.json`` and ``log.ulg`` (its ``truth`` topic and events).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from flightstack.analyze.logsource import open_log
+from flightstack.logging.sitl_log import resolved_scenario_text
+from flightstack.sitl import SitlOptions, run_sitl
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(base[k], v) if isinstance(v, dict) and isinstance(base.get(k), dict) else v
+    return out
+
+
+def short_mission(path: Path, passes: int = 1, axial_range=(-0.02, 0.10)) -> Path:
+    m = yaml.safe_load((ROOT / "config/missions/pipe_weld.yaml").read_text())
+    m["pattern"]["passes"] = passes
+    m["region"]["axial_range_m"] = list(axial_range)
+    path.write_text(yaml.safe_dump(m, sort_keys=False))
+    return path
+
+
+@dataclass
+class Flight:
+    rc: int
+    metrics: dict
+    truth: dict[str, np.ndarray]
+    events: list[tuple[float, str, str]]  # (t, source, text)
+    mission: dict[str, np.ndarray]
+
+    def event_time(self, text: str) -> float:
+        for t, _, e in self.events:
+            if text in e:
+                return t
+        raise AssertionError(f"no event containing {text!r}: {[e for _, _, e in self.events]}")
+
+    def truth_after(self, t_s: float) -> dict[str, np.ndarray]:
+        sel = self.truth["t_pub_s"] >= t_s
+        return {k: v[sel] for k, v in self.truth.items()}
+
+
+def fly(
+    out: Path,
+    faults: list[dict] = (),
+    stack: dict | None = None,
+    scenario: dict | None = None,
+    passes: int = 1,
+    duration_s: float = 150.0,
+) -> Flight:
+    out.mkdir(parents=True, exist_ok=True)
+    mission = short_mission(out / "mission.yaml", passes)
+    sc = yaml.safe_load(resolved_scenario_text("nominal"))
+    sc = _merge(sc, scenario or {})
+    sc["faults"] = list(faults)
+    (out / "scenario.yaml").write_text(yaml.safe_dump(sc, sort_keys=False))
+    st = yaml.safe_load((ROOT / "config/stack.yaml").read_text())
+    st = _merge(st, {"mission": {"mission_file": str(mission)}})
+    st = _merge(st, stack or {})
+    (out / "stack_in.yaml").write_text(yaml.safe_dump(st, sort_keys=False))
+    run_dir = out / "run"
+    rc = run_sitl(
+        SitlOptions(
+            scenario=str(out / "scenario.yaml"),
+            seed=None,
+            duration_s=duration_s,
+            realtime=False,
+            stack_path=out / "stack_in.yaml",
+            robot_path=ROOT / "config/robot/othex.yaml",
+        ),
+        run_dir,
+    )
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    log = open_log(run_dir / "log.ulg")
+    ev = log.topic("events")
+    events = [
+        (float(t), str(s), str(x))
+        for t, s, x in zip(ev["t_pub_s"], ev["source"], ev["text"], strict=True)
+    ]
+    truth = {k: np.asarray(v) for k, v in log.topic("truth").items()}
+    mission_topic = {k: np.asarray(v) for k, v in log.topic("mission").items()}
+    return Flight(rc, metrics, truth, events, mission_topic)

@@ -1,0 +1,158 @@
+"""Each failsafe in lockstep SITL: the fault is injected by the simulator during the scan, in
+contact; the vehicle must reach the defined safe behaviour (the probe off the surface, a hold,
+the landing, the motors stopped) without striking the pipe, and the run says why it aborted.
+
+What "without striking the pipe" means here, from the simulator's truth: the propeller discs
+stay clear of the pipe (``clearance_m``), and once the probe has left the surface it does not
+touch it again (``contact_force_n``).
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from mission_harness import Flight, fly
+
+pytestmark = pytest.mark.slow
+
+T_FAULT_S = 31.0  # in the scan of the short mission (contact from ~21 s, scan from ~26 s)
+MIN_CLEARANCE_M = 0.05  # the plan keeps >= 0.05 m (mission tolerances.min_clearance_m)
+
+
+def fault(device: str, kind: str = "off", index: int = 0, duration_s: float = 1000.0) -> dict:
+    return dict(
+        device=device, kind=kind, index=index, start_s=T_FAULT_S, duration_s=duration_s,
+        magnitude=0.0,
+    )  # fmt: skip
+
+
+def phase_at(f: Flight, t_s: float) -> str:
+    k = np.searchsorted(f.mission["t_pub_s"], t_s, side="right") - 1
+    return str(f.mission["phase"][k])
+
+
+def assert_safe_landing(f: Flight, reason: str, t_failsafe: float) -> None:
+    assert f.metrics["outcome"] == f"aborted: {reason}", f.metrics
+    tr = f.truth
+    assert tr["clearance_m"].min() > MIN_CLEARANCE_M, "a propeller came close to the pipe"
+    after = f.truth_after(t_failsafe)
+    # the probe leaves the surface within a few seconds and never touches it again
+    off = np.flatnonzero(after["contact_force_n"] == 0.0)
+    assert off.size, "the probe never left the surface"
+    t_off = after["t_pub_s"][off[0]]
+    assert t_off - t_failsafe < 5.0
+    later = after["t_pub_s"] > t_off + 0.5
+    assert np.all(after["contact_force_n"][later] == 0.0), "the probe touched the pipe again"
+    # on the ground, on its feet, motors stopped
+    assert after["feet_on_ground"][-1] >= 3
+    w_end = np.stack([after[f"w_hz_{i}"][-1] for i in range(1, 7)])
+    assert np.abs(w_end).max() < 1.0
+    assert after["p_W_R_z"][-1] < tr["p_W_R_z"][0] + 0.05
+
+
+def test_mocap_lost_in_contact_retreats_holds_and_lands(tmp_path):
+    f = fly(tmp_path, faults=[fault("mocap", index=0), fault("mocap", index=1)])
+    t = f.event_time("failsafe: mocap lost")
+    assert phase_at(f, t - 0.05) == "scan"
+    # raised after the configured 0.3 s of silence, not before, not much later
+    assert 0.3 <= t - T_FAULT_S <= 0.45
+    assert_safe_landing(f, "mocap lost", t)
+
+
+def test_ec_instrument_lost_aborts_and_lands(tmp_path):
+    f = fly(tmp_path, faults=[fault("ec")])
+    t = f.event_time("failsafe: EC instrument lost")
+    assert phase_at(f, t - 0.05) == "scan"
+    assert 0.3 <= t - T_FAULT_S <= 0.45
+    assert_safe_landing(f, "EC instrument lost", t)
+
+
+def test_arm_fault_aborts_and_lands(tmp_path):
+    f = fly(tmp_path, faults=[fault("servos", index=1)])
+    t = f.event_time("failsafe: arm fault")
+    assert phase_at(f, t - 0.05) == "scan"
+    assert t - T_FAULT_S <= 0.5
+    assert_safe_landing(f, "arm fault", t)
+
+
+def test_tk3_link_lost_aborts_and_lands(tmp_path):
+    # 0.2 s without IMU frames: the board keeps its last command (its own timeout is 0.5 s);
+    # the stack sees the hole in the board's sequence numbers when the link comes back.
+    f = fly(tmp_path, faults=[fault("imu", duration_s=0.2)])
+    t = f.event_time("failsafe: tk3 link lost")
+    assert phase_at(f, t - 0.05) == "scan"
+    assert_safe_landing(f, "tk3 link lost", t)
+
+
+def test_contact_lost_reapproaches_once_then_aborts(tmp_path):
+    # The true pipe is 8 mm farther than surveyed and its axis turned by 0.1 rad: along the
+    # pass the surface recedes beyond the planned 1 cm push.
+    f = fly(tmp_path, scenario={"pipe": {"center_W_m": [1.808, 0.0, 1.2], "axis_yaw_rad": 1.67}})
+    t_re = f.event_time("re-approach 1/1")
+    assert phase_at(f, t_re - 0.05) == "scan"
+    reason = f.metrics["outcome"].removeprefix("aborted: ")
+    assert reason in ("contact lost", "no contact"), f.metrics
+    assert_safe_landing(f, reason, f.event_time(f"failsafe: {reason}"))
+
+
+def test_battery_low_lands(tmp_path):
+    # A threshold above what the pack gives under the hover load: the failsafe trips in the
+    # air as a low pack would, after its 2 s of persistence.
+    f = fly(tmp_path, stack={"mission": {"failsafe": {"battery_low_v": 16.0}}})
+    assert f.metrics["outcome"] == "aborted: battery low", f.metrics
+    t = f.event_time("failsafe: battery low")
+    after = f.truth_after(t)
+    assert f.truth["clearance_m"].min() > MIN_CLEARANCE_M
+    assert after["feet_on_ground"][-1] >= 3
+    assert np.abs(np.stack([after[f"w_hz_{i}"][-1] for i in range(1, 7)])).max() < 1.0
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_ground_station_abort_in_contact(tmp_path):
+    """A pymavlink ground station sends the abort (MAV_CMD_NAV_RETURN_TO_LAUNCH) in the scan."""
+    port = _free_udp_port()
+    acks: list[int] = []
+    stop = threading.Event()
+
+    def ground_station() -> None:
+        gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+        try:
+            while not stop.is_set():
+                m = gcs.recv_match(type=["HEARTBEAT", "LOCAL_POSITION_NED", "COMMAND_ACK"],
+                                   blocking=True, timeout=0.5)  # fmt: skip
+                if m is None:
+                    continue
+                if m.get_type() == "COMMAND_ACK":
+                    acks.append(m.result)
+                    return
+                # the vehicle's clock (time_boot_ms) is the simulated time
+                if m.get_type() == "LOCAL_POSITION_NED" and m.time_boot_ms >= T_FAULT_S * 1e3:
+                    gcs.mav.command_long_send(
+                        1, 1, mavutil.mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0, 0
+                    )
+                    time.sleep(0.2)
+        finally:
+            gcs.close()
+
+    th = threading.Thread(target=ground_station, daemon=True)
+    th.start()
+    try:
+        f = fly(tmp_path, stack={"gcs": {"link": {"remote_port": port}}})
+    finally:
+        stop.set()
+        th.join(timeout=5)
+    assert acks == [mavutil.mavlink.MAV_RESULT_ACCEPTED]
+    t = f.event_time("failsafe: operator abort")
+    assert phase_at(f, t - 0.05) == "scan"
+    assert_safe_landing(f, "operator abort", t)
