@@ -15,9 +15,8 @@ import time
 
 import numpy as np
 import pytest
-from pymavlink import mavutil
-
 from mission_harness import Flight, fly
+from pymavlink import mavutil
 
 pytestmark = pytest.mark.slow
 
