@@ -78,6 +78,14 @@ def _add_run(sub) -> None:
     r.add_argument("--ec-baud", type=int, default=EC_BAUD)
     r.add_argument("--record", type=Path, help="dump every link's bytes into this folder")
     r.add_argument("--truth-out", type=Path, help="ground truth CSV at 100 Hz")
+    r.add_argument(
+        "--actuation-delay-ticks",
+        type=int,
+        choices=(0, 1),
+        default=1,
+        help="lockstep: 1 (default) steps the plant while the host computes, so the host's "
+        "answer to a tick applies one tick later; 0 = serial",
+    )
 
 
 def _run(args) -> int:
@@ -103,6 +111,7 @@ def _run(args) -> int:
             ec_baud=args.ec_baud,
             record_dir=args.record,
             truth_out=args.truth_out,
+            actuation_delay_ticks=args.actuation_delay_ticks,
         )
     )
 

@@ -1,12 +1,19 @@
 """Lockstep: the tk3 IMU stream is the clock, the host's ``w`` frame is its tick acknowledgement.
 
-Per physics step k (1 ms): step the plant; send what the devices have for k (MoCap datagrams,
-EC samples, tk3 C/B/M frames, and the tk3 ``I`` frame *last*); if an ``I`` frame went out,
-wait, serving every link at once from the current state, until the host has sent one ``w``
-(or ``q``) frame per ``I`` frame; only then step k+1. With an IMU period of P µs the plant
-makes P / 1000 steps per ``I`` frame (whatever the board's schedule gives for other periods).
-While the IMU stream is off (start-up) the plant does not move: requests are served at the
-current time.
+Per tick k: send what the devices have for step k (MoCap datagrams, EC samples, tk3 C/B/M
+frames, and the tk3 ``I`` frame *last*); then wait, serving every link at once from the
+current state, until the host has sent one ``w`` (or ``q``) frame per ``I`` frame, and only
+then send tick k+1. With an IMU period of P µs the plant makes P / 1000 steps per ``I`` frame
+(whatever the board's schedule gives for other periods). While the IMU stream is off
+(start-up) the plant does not move: requests are served at the current time.
+
+Pipelining (``actuation_delay_ticks`` 1, the default): the plant steps k+1, and what the
+devices have for it is computed (not sent), right after tick k went out, while the host
+computes tick k; so the host's answer to tick k (its ``w``, and every request it made during
+that tick) takes effect from step k+2, and its requests during tick k are answered from the
+state of step k+1. A fixed one-tick actuation delay (1 ms at 1 kHz), the same at every tick:
+the run stays reproducible for a seed, and the two processes use the two cores at once. With
+0 the loop is serial: step k+1 waits for the host's answer to tick k.
 
 What "the host has finished tick k" means, exactly: the host bytes on tk3 up to and including
 the acknowledging ``w`` are handled at tick k; bytes after it in the same read are held and
@@ -14,6 +21,7 @@ handled at k+1. When the ``w`` arrives the other links are read once more (a dir
 flushes what the kernel still holds between a pty's two sides), so that everything the host
 wrote before its ``w`` is handled at k. A host that writes to other links after its ``w`` and
 before reading ``I`` of k+1 may see those requests handled at k or k+1: not reproducible.
+Nothing of tick k+1 is sent before the acknowledgement of tick k, whatever the delay.
 
 Silent ticks: when a fault holds or drops the ``I`` frame, nothing will acknowledge the tick;
 the plant then runs at the wall-clock rate of the IMU stream (commands applied as they come)
@@ -41,23 +49,28 @@ class LockstepLoop:
         self.silent_ticks = 0
         self._pending = b""  # tk3 bytes after an acknowledgement: handled at the next tick
         self._pace_deadline: float | None = None
+        self.delay_ticks = session.opts.actuation_delay_ticks
+        if self.delay_ticks not in (0, 1):
+            raise ValueError("actuation_delay_ticks must be 0 or 1")
+        self._held = None  # (emission, time) of the step computed ahead, not sent yet
 
     def run(self) -> None:
         s = self.s
-        board = s.board
         while s.stop_reason is None:
             if (
                 self.owed == 0
-                and s.tk3.opened
-                and board.stream_period_us("I") > 0
+                and (self._held is not None or self._stream_on())
                 and (self._pace_deadline is None or time.monotonic() >= self._pace_deadline)
             ):
-                self._step()
-                if s.duration_reached():
+                if self._advance():
                     self._finish_last_tick()
                     s.stop_reason = s.stop_reason or "duration reached"
                 continue
             self._serve_once()
+
+    def _stream_on(self) -> bool:
+        s = self.s
+        return s.tk3.opened and s.board.stream_period_us("I") > 0
 
     def _finish_last_tick(self) -> None:
         """``--duration`` reached: let the host read and acknowledge the last tick (closing
@@ -67,9 +80,17 @@ class LockstepLoop:
         while self.owed and s.stop_reason is None and time.monotonic() < t_end:
             self._serve_once(max(0.0, t_end - time.monotonic()))
 
-    def _step(self) -> None:
+    def _advance(self) -> bool:
+        """Send the next tick (the step computed ahead, or a step now), then compute the one
+        after it when pipelining. True once the tick sent reaches ``--duration``."""
         s = self.s
-        em = s.step()
+        if self._held is not None:
+            em, t_s = self._held
+            self._held = None
+        else:
+            em = s.compute_step()
+            t_s = s.plant.t_s
+        s.emit(em)
         self.owed += em.imu_sent
         if em.imu_made and not em.imu_sent:
             self.silent_ticks += 1
@@ -80,8 +101,13 @@ class LockstepLoop:
             self._pace_deadline = d
         elif em.imu_sent:
             self._pace_deadline = None
+        if s.duration_reached(t_s):
+            return True
+        if self.delay_ticks and self._stream_on():
+            self._held = (s.compute_step(), s.plant.t_s)
         if self._pending:
             self._handle_tk3(b"")
+        return False
 
     def _serve_once(self, timeout: float | None = None) -> None:
         s = self.s

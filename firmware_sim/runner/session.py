@@ -52,6 +52,9 @@ class RunOptions:
     ec_baud: int = EC_BAUD
     record_dir: Path | None = None
     truth_out: Path | None = None
+    actuation_delay_ticks: int = 1  # lockstep: 1 = the plant steps k+1 while the host
+    # computes tick k (its answer applies from step k+2); 0 = serial, the host's answer to
+    # tick k applies from step k+1 (see firmware_sim/README.md, "Lockstep")
 
 
 def scenario_path(name_or_path: str) -> Path:
@@ -190,19 +193,33 @@ class Session:
         )
         return line + (f"; {extra}" if extra else "")
 
-    def duration_reached(self) -> bool:
+    def duration_reached(self, t_s: float | None = None) -> bool:
+        """``--duration`` reached at ``t_s`` (default: the plant's time)."""
         d = self.opts.duration_s
-        return d is not None and self.plant.t_s >= d - 1e-9
+        t = self.plant.t_s if t_s is None else t_s
+        return d is not None and t >= d - 1e-9
 
     # --- stepping ---------------------------------------------------------------------------
     def step(self):
         """One physics step, and everything the devices send for it (the I frame last)."""
+        em = self.compute_step()
+        self.emit(em)
+        return em
+
+    def compute_step(self):
+        """One physics step and what the devices have for it, not sent yet (:meth:`emit`)."""
         plant = self.plant
         if self.t_wall_first_step is None:
             self.t_wall_first_step = time.monotonic()
             self.t_cpu_first_step = time.process_time()
         plant.step()
         em = self.wiring.after_step()
+        if self.truth is not None and self.truth.due(plant.k):
+            self.truth.write(plant.truth())
+        return em
+
+    def emit(self, em) -> None:
+        """Send a step's emission, in wire order: MoCap, EC, arm, then tk3 (``I`` last)."""
         for d in em.mocap:
             self.mocap.send_frame(d)
         if em.ec:
@@ -211,9 +228,6 @@ class Session:
             self.arm.write(em.arm)
         if em.tk3:
             self.tk3.write(em.tk3)
-        if self.truth is not None and self.truth.due(plant.k):
-            self.truth.write(plant.truth())
-        return em
 
     # --- serving the host -------------------------------------------------------------------
     def select(self, timeout: float | None) -> set[int]:

@@ -160,7 +160,9 @@ def test_hil_serial_device_instead_of_a_pty(start_sim) -> None:
     assert not os.path.lexists(sim.link_dir / "tk3") and sim.ready["serial"]["arm"] == "pty"
     os.write(master, period(b"i", 1000))
     buf, n = b"", 0
-    while n < 51:  # the 51st I frame: the 50th acknowledgement was handled, 51 steps made
+    # the 51st I frame: the 50th acknowledgement was handled, 51 ticks sent, and the plant
+    # stepped once more while waiting for the 51st (the pipelined lockstep's step ahead)
+    while n < 51:
         r, _, _ = select.select([master], [], [], 5.0)
         assert r, "no IMU frame from the HIL port"
         buf += os.read(master, 4096)
@@ -172,7 +174,7 @@ def test_hil_serial_device_instead_of_a_pty(start_sim) -> None:
                     os.write(master, W_ZERO)
     sim.proc.send_signal(signal.SIGTERM)
     assert sim.wait(10) == 0
-    assert "acks 50," in sim.stderr() and "51 steps" in sim.stderr()
+    assert "acks 50," in sim.stderr() and "52 steps" in sim.stderr()
     os.close(master)
 
 
