@@ -5,7 +5,7 @@
   along the stand-off to where the scan resumes, push again, then the rest of the plan.
 - :func:`retreat`: the failsafe's motion away from the pipe: the probe off the surface along
   the pipe's outward normal (``retreat_m`` out), a hold, then further away by ``backoff_m``
-  (horizontally), level, with the arm folded into its take-off pose, for the landing.
+  (horizontally), then level, with the arm folded into its take-off pose, for the landing.
 
 Every piece is a rest-to-rest ``goto`` of the generators at the ``control.reference``
 limits. The reference tip: where the vehicle and arm move together (off and on the surface)
@@ -134,8 +134,19 @@ def retreat(
     if np.linalg.norm(horiz) < 1e-3:  # over the top: back off the way the vehicle looks from
         horiz = -quat_to_rot(a.q_W_R)[:, 0] * np.array([1.0, 1.0, 0.0])
     horiz /= np.linalg.norm(horiz)
-    yaw = rpy_from_rot(quat_to_rot(a.q_W_R))[2]
+    # Back off first, arm and attitude kept (the tip moves away with the vehicle), then level
+    # and fold the arm where the probe is far from the pipe (folding first would swing the
+    # tip back towards it).
+    b = _shifted(a, backoff_m * horiz)
+    parts.append(with_tip_offset(g.goto(a, b, RETREAT_SEGMENT), off))
+    yaw = rpy_from_rot(quat_to_rot(b.q_W_R))[2]
     level = rot_to_quat(rot_from_rpy(np.array([0.0, 0.0, yaw])))
-    away = Waypoint(a.p_W_R + backoff_m * horiz, level, np.asarray(folded_q_arm, float))
-    parts.append(tip.apply(g.goto(a, away, RETREAT_SEGMENT)))
+    away = Waypoint(b.p_W_R, level, np.asarray(folded_q_arm, float))
+    fold = tip.apply(g.goto(b, away, RETREAT_SEGMENT))
+    # The fold's tip is the calibrated elastic arm's; the parts before kept the reference's own
+    # offset (the planner's deflection): fade the difference out along the fold, so that the
+    # reference tip does not jump where the two meet.
+    jump = parts[-1].p_W_E[-1] - fold.p_W_E[0]
+    fade = 1.0 - (fold.t_s - fold.t0_s) / fold.duration_s
+    parts.append(replace(fold, p_W_E=fold.p_W_E + fade[:, None] * jump))
     return concatenate(parts)

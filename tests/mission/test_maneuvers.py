@@ -1,0 +1,129 @@
+"""The mission's own trajectories on a real plan: they start where the vehicle is, join the plan
+where they must, and the retreat moves the probe away from the pipe."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flightstack.config.control import load_control
+from flightstack.config.mission import load_mission
+from flightstack.config.robot import load_robot
+from flightstack.control.flight_trajectories import TipModel
+from flightstack.mission.machine import REAPPROACH_SEGMENT, RETREAT_SEGMENT, TRANSFER_SEGMENT
+from flightstack.mission.maneuvers import Generators, reapproach, retreat, slice_from, transfer
+from flightstack.model.robot_model import build_model
+from flightstack.planning.pipe import Pipe
+from flightstack.planning.planner import Planner
+from flightstack.reference.check import check_trajectory
+from flightstack.reference.generators import MotionLimits, Waypoint, hover
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def setup():
+    robot = load_robot(ROOT / "config/robot/othex.yaml")
+    model = build_model(robot)
+    control = load_control(ROOT / "config/stack.yaml")
+    m = load_mission(ROOT / "config/missions/pipe_weld.yaml")
+    m = dc.replace(
+        m,
+        pattern=dc.replace(m.pattern, passes=1),
+        region=dc.replace(m.region, axial_range_m=(-0.02, 0.06)),
+    )
+    plan = Planner(model, robot, control, m).plan(run_check=False)
+    g = Generators(model, MotionLimits.from_config(control.reference), 100.0)
+    p = m.pipe
+    pipe = Pipe.from_survey(
+        p.center_W_m, p.axis_yaw_rad, p.axis_pitch_rad, p.diameter_m, p.length_m
+    )
+    return model, plan, g, pipe, m
+
+
+def in_contact_sample(plan, name="pass 1"):
+    sid = plan.segment_names.index(name)
+    tr = plan.trajectory
+    k = np.flatnonzero(tr.segment == sid)
+    return tr, float(tr.t_s[k[len(k) // 2]])
+
+
+def surface_distance(pipe: Pipe, p_W: np.ndarray) -> np.ndarray:
+    s, th, rho = pipe.coordinates(p_W)
+    return rho - pipe.radius_m
+
+
+def test_slice_from_plays_the_same_motion(setup):
+    _, plan, *_ = setup
+    tr, t = in_contact_sample(plan)
+    rest = slice_from(tr, t)
+    assert rest.t0_s == pytest.approx(t)
+    for dt in (0.0, 0.013, 1.0, 5.37):
+        a, b = rest.sample(t + dt), tr.sample(t + dt)
+        assert np.allclose(a.p_W_R, b.p_W_R, atol=1e-9) and np.allclose(a.q_arm, b.q_arm)
+    assert rest.t_s[-1] == tr.t_s[-1]
+
+
+def test_transfer_goes_from_the_hover_to_the_plan_start(setup):
+    model, plan, g, *_ = setup
+    held = hover(model, Waypoint.of([0.0, 0.0, 1.23], q_arm=[1.5, 0.95]), 0.0, 100.0).knot(0)
+    tr = transfer(g, TipModel(model), held, plan.trajectory)
+    assert np.allclose(tr.p_W_R[0], held.p_W_R) and np.allclose(tr.q_arm[0], held.q_arm)
+    k0 = plan.trajectory.knot(0)
+    assert np.allclose(tr.p_W_R[-1], k0.p_W_R) and np.allclose(tr.q_arm[-1], k0.q_arm)
+    assert np.all(tr.segment == TRANSFER_SEGMENT)
+    assert not check_trajectory(model, tr)
+
+
+def test_reapproach_backs_off_and_joins_the_plan_where_it_resumes(setup):
+    model, plan, g, pipe, m = setup
+    tr, t = in_contact_sample(plan)
+    held = tr.sample(t)
+    resume = t - 2.0
+    off = m.contact.standoff_m + m.contact.preload_depth_m
+    traj, offset = reapproach(g, held, tr, resume, off)
+    assert np.allclose(traj.p_W_R[0], held.p_W_R)
+    # the plan part plays the plan's own samples, shifted by the offset
+    for dt in (0.0, 0.5, 3.0):
+        a, b = traj.sample(resume + offset + dt), tr.sample(resume + dt)
+        assert np.allclose(a.p_W_R, b.p_W_R, atol=1e-9) and np.allclose(a.p_W_E, b.p_W_E)
+    prefix = traj.segment == REAPPROACH_SEGMENT
+    assert prefix[0] and not prefix[-1]
+    # off the surface by the stand-off during the prefix (the tip reference)
+    gap = surface_distance(pipe, traj.p_W_E[prefix])
+    assert gap.max() >= m.contact.standoff_m - 1e-3
+    assert not traj.in_contact[prefix].any()
+    assert not check_trajectory(model, traj)
+
+
+def test_retreat_moves_the_probe_away_and_folds_the_arm(setup):
+    model, plan, g, pipe, m = setup
+    tr, t = in_contact_sample(plan)
+    held = tr.sample(t)
+    folded = np.array(m.departure.q_arm_rad)
+    traj = retreat(g, TipModel(model), held, pipe, folded, 0.10, 2.0, 0.30, 0.15)
+    assert np.allclose(traj.p_W_R[0], held.p_W_R) and np.all(traj.segment == RETREAT_SEGMENT)
+    assert np.allclose(traj.q_arm[-1], folded)
+    gap = surface_distance(pipe, traj.p_W_E)
+    assert gap[0] < 0.0  # the reference starts inside the surface (the planned push)
+    k_out = int(np.argmax(gap >= 0.10 - 1e-6))
+    assert k_out > 0, "the tip never got 10 cm out"
+    # once out, the tip never comes back closer than the retreat distance
+    assert gap[k_out:].min() >= 0.10 - 1e-3
+    # the vehicle ends farther from the pipe, level
+    d0 = surface_distance(pipe, traj.p_W_R[0])
+    assert surface_distance(pipe, traj.p_W_R[-1]) >= d0 + 0.3
+    assert abs(traj.q_W_R[-1][1]) < 1e-9 and abs(traj.q_W_R[-1][2]) < 1e-9
+    assert not check_trajectory(model, traj)
+
+
+def test_retreat_far_from_the_pipe_does_not_back_off_first(setup):
+    model, plan, g, pipe, m = setup
+    held = plan.trajectory.knot(0)  # the approach hover, far from the pipe
+    traj = retreat(g, TipModel(model), held, pipe, np.array(m.departure.q_arm_rad), 0.1, 2.0,
+                   0.3, 0.15)  # fmt: skip
+    hold = traj.t_s <= traj.t0_s + 2.0
+    assert np.allclose(traj.p_W_R[hold], held.p_W_R)  # straight into the hold
