@@ -52,7 +52,7 @@ def in_contact_sample(plan, name="pass 1"):
 
 
 def surface_distance(pipe: Pipe, p_W: np.ndarray) -> np.ndarray:
-    s, th, rho = pipe.coordinates(p_W)
+    _, _, rho = pipe.coordinates(p_W)
     return rho - pipe.radius_m
 
 
