@@ -115,6 +115,14 @@ control:
   safety:
     stale_s: 0.5                            # LAAS controllers: older than 0.5 s is stale
     emergency_descent_m_s2: 0.1             # LAAS nhfc emergency descent (seed-facts.md)
+    # Position lost, attitude kept (MoCap lost: the UKF predicts on the IMU alone): the
+    # attitude stays closed-loop and the reference is flown as a velocity profile (the
+    # mission's retreat and landing), never climbing, sinking at >= 5 cm/s so that it comes
+    # down wherever the drifting estimate thinks it is; with the velocity 1-sigma above
+    # 0.3 m/s, LAAS's emergency descent at a closed-loop attitude.
+    inertial_sink_m_s: 0.05
+    inertial_velocity_std_max_m_s: 0.3
+    inertial_attitude_std_max_rad: 0.03     # as estimation.health (LAAS: 5 deg at 3 sigma)
   reference:
     sample_hz: 100.0                        # generated trajectories; the player interpolates
     v_max_m_s: [0.5, 0.5, 0.3]              # x, y, z in W

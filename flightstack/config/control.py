@@ -90,6 +90,15 @@ class SafetyConfig:
     emergency_descent_m_s2: float = param(
         "m/s^2", 0.0, 2.0, "open-loop descent acceleration when the state is stale or unhealthy"
     )
+    inertial_sink_m_s: float = param(
+        "m/s", 0.0, 1.0, "position lost, attitude kept: sink at least this fast (never climb)"
+    )
+    inertial_velocity_std_max_m_s: float = _pos(
+        "m/s", 5.0, "position lost: the velocity estimate is used while its 1-sigma is below this"
+    )
+    inertial_attitude_std_max_rad: float = _pos(
+        "rad", 1.0, "... and the attitude estimate while its 1-sigma is below this"
+    )
 
 
 @dataclass(frozen=True)

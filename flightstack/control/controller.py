@@ -24,8 +24,9 @@ the feedback structure, and the displaced-PD stability argument, are unchanged):
 
 (rigid body about a point that is not its CoM). Off, the laws are exactly eqs. (3)-(4).
 
-:meth:`VehicleController.open_loop` is the safe output when the state estimate is lost
-(stale or unhealthy): LAAS nhfc's emergency branch, which sets the errors to zero and descends
+:meth:`VehicleController.inertial` is the safe output when the position is lost but the
+attitude is not (see there); :meth:`VehicleController.open_loop` when even the attitude is
+lost (the IMU): LAAS nhfc's emergency branch, which sets the errors to zero and descends
 at a small acceleration: ``f_R = R_ref^T (g1 + m a_down + K_I sigma)``, ``tau_R = g2(R_ref) +
 K_I int e_R`` with the integrals frozen (they hold the model error they had learnt).
 """
@@ -134,6 +135,43 @@ class VehicleController:
         f_W = self.g1_W + self.mass_kg * a_down + i_force_W
         tau_R = terms.g2_R(R_W_ref) + i_torque_R
         wrench = np.concatenate((R_W_ref.T @ f_W, tau_R))
+        out = self.allocator.allocate(wrench)
+        self.saturated = out.saturated
+        return ControlOut(wrench, out)
+
+    def inertial(
+        self,
+        R_W_R: np.ndarray,
+        omega_R: np.ndarray,
+        v_W_R: np.ndarray | None,
+        ref: VehicleRef,
+        q_arm: np.ndarray,
+        sink_m_s: float,
+    ) -> ControlOut:
+        """The safe output when the position estimate is lost but the attitude is not (MoCap
+        lost: the UKF's inertial prediction keeps the attitude good for minutes, the velocity
+        for seconds, while the position drifts).
+
+        The attitude law tracks the reference attitude in closed loop. With a velocity
+        estimate (``v_W_R``), the force tracks the reference's velocity and acceleration with
+        the position law's derivative gain, never climbing and sinking at ``sink_m_s`` at
+        least: the mission's retreat and landing are flown as velocity profiles, and the
+        vehicle does come down. Without one (``None``: too uncertain), the force is LAAS's
+        emergency descent (:meth:`open_loop`), but at a closed-loop attitude, so the vehicle
+        cannot tip over. Integrals frozen in both."""
+        terms = self.arm.get(q_arm)
+        tau_R = self.attitude.torque(
+            R_W_R, omega_R, ref.R_W_R, ref.omega_R, ref.domega_R, terms.g2_R(R_W_R), terms.M22_R
+        )
+        f_W = self.g1_W + self.position.p.ki_n_per_m_s * self.position.state.sigma_W
+        if v_W_R is None:
+            f_W = f_W - self.mass_kg * self.params.emergency_descent_m_s2 * _Z
+        else:
+            v_des, a_des = ref.v_W_R.copy(), ref.a_W_R.copy()
+            if v_des[2] > -sink_m_s:  # never climb: sink at sink_m_s at least
+                v_des[2], a_des[2] = -sink_m_s, 0.0
+            f_W = f_W + self.mass_kg * a_des + self.position.p.kd_n_s_per_m * (v_des - v_W_R)
+        wrench = np.concatenate((R_W_R.T @ f_W, tau_R))
         out = self.allocator.allocate(wrench)
         self.saturated = out.saturated
         return ControlOut(wrench, out)

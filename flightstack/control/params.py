@@ -67,6 +67,9 @@ class ControlParams:
     rigid_body_feedforward: bool  # add the nominal coupling terms (see control.controller)
     stale_s: float  # an input older than this is stale
     emergency_descent_m_s2: float  # open-loop descent acceleration when the state is lost
+    inertial_sink_m_s: float  # position lost, attitude kept: sink at least this fast
+    inertial_velocity_std_max_m_s: float  # ... using the velocity estimate below this 1-sigma
+    inertial_attitude_std_max_rad: float  # ... and the attitude estimate below this 1-sigma
 
 
 def control_params(cfg: Any) -> ControlParams:
@@ -97,4 +100,7 @@ def control_params(cfg: Any) -> ControlParams:
         rigid_body_feedforward=bool(cfg.feedforward.rigid_body),
         stale_s=float(cfg.safety.stale_s),
         emergency_descent_m_s2=float(cfg.safety.emergency_descent_m_s2),
+        inertial_sink_m_s=float(cfg.safety.inertial_sink_m_s),
+        inertial_velocity_std_max_m_s=float(cfg.safety.inertial_velocity_std_max_m_s),
+        inertial_attitude_std_max_rad=float(cfg.safety.inertial_attitude_std_max_rad),
     )

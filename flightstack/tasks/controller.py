@@ -15,10 +15,22 @@ still times the whole cycle against its budget.
 **Stale and unhealthy inputs** (older than ``control.safety.stale_s``, 0.5 s), checked in this
 fixed order each cycle, each a bit of :attr:`ControllerTask.flags`:
 
-1. ``state`` stale, missing or not ``healthy``: EMERGENCY. No feedback is possible; the
-   output is LAAS nhfc's emergency descent, open loop at the reference attitude
-   (:meth:`~flightstack.control.controller.VehicleController.open_loop`), integrals frozen.
-   Before the first healthy state nothing is published (the motors were never commanded).
+1. ``state`` stale, missing or not ``healthy``: a safe output, by what is left of the
+   estimate (:meth:`ControllerTask.safe_mode`):
+
+   - INERTIAL_VELOCITY: the state is fresh, the IMU flows (no IMU, NaN or initialisation
+     flag) and the attitude and velocity 1-sigma are within ``control.safety``'s inertial
+     limits — the position is lost (MoCap lost), the inertial prediction is not: the
+     reference is flown as a velocity profile at a closed-loop attitude, never climbing
+     (:meth:`~flightstack.control.controller.VehicleController.inertial`);
+   - INERTIAL_ATTITUDE: the same, the velocity too uncertain: the emergency descent at a
+     closed-loop attitude;
+   - EMERGENCY: otherwise, no feedback is possible: LAAS nhfc's emergency descent, open loop
+     at the reference attitude (:meth:`~flightstack.control.controller.VehicleController.
+     open_loop`).
+
+   Integrals frozen in all three. Before the first healthy state nothing is published (the
+   motors were never commanded).
 2. ``ref`` stale or missing: HOLD. The last reference pose is held with zero rates and
    accelerations; with no reference yet, the pose of the first healthy state (and the
    measured arm) is held.
@@ -39,10 +51,19 @@ from ..control.params import ControlParams, control_params
 from ..control.small import rot_from_quat
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ArmState, EePose, Event, MotorCmd, Reference, State, Wrench
+from ..estimation.health import Flag
 from ..model.arm import joint_pos_from_motor, joint_vel_from_motor
 from ..model.robot_model import RobotModel
 
 STATE_STALE, REF_STALE, EE_STALE, ARM_STALE = 1, 2, 4, 8
+NORMAL, INERTIAL_VELOCITY, INERTIAL_ATTITUDE, EMERGENCY = (
+    "normal",
+    "inertial velocity",
+    "inertial attitude",
+    "emergency",
+)
+# State flags that leave no usable attitude (estimation/health.py)
+_NO_ATTITUDE = int(Flag.NOT_INITIALISED | Flag.NAN_RESET | Flag.IMU_STALE | Flag.IMU_GAP)
 _EYE3 = np.eye(3)
 _EYE3.flags.writeable = False
 _FLAG_TEXT = {STATE_STALE: "state", REF_STALE: "ref", EE_STALE: "ee", ARM_STALE: "arm/state"}
@@ -70,6 +91,7 @@ class ControllerTask(Task):
         self._hold_q_arm = np.zeros(2)
         self._last_ref: Reference | None = None
         self._had_state = False
+        self.mode = NORMAL  # the safe output in use (module docstring)
         self._new_params: ControlParams | None = None  # from the ground station
 
     def setup(self, bus: TaskBus) -> None:
@@ -144,12 +166,10 @@ class ControllerTask(Task):
         if flags & STATE_STALE:
             if not self._had_state:
                 return  # never flown: nothing to command
-            src = self._last_ref
-            R_ref = rot_from_quat(src.q_W_R) if src is not None else self._hold.R_W_R
-            out = self.ctl.open_loop(R_ref, q_arm)
-            self._publish(t_s, t_s, out)
+            self._safe_output(t_s, st, ref, flags, q_arm)
             return
         self._had_state = True
+        self._set_mode(t_s, NORMAL)
 
         R_W_R = rot_from_quat(st.q_W_R)
         if flags & REF_STALE:
@@ -164,6 +184,43 @@ class ControllerTask(Task):
             p_W_E, v_W_E = ee.p_W_E, ee.v_W_E
         out = self.ctl.step(dt, R_W_R, st.omega_R, st.v_W_R, p_W_E, v_W_E, q_arm, vref)
         self._publish(t_s, st.t_sample_s, out)
+
+    # ---- safe outputs -----------------------------------------------------------------------
+
+    def safe_mode(self, st: State | None, t_s: float) -> str:
+        """Which safe output what is left of the state allows (see the module)."""
+        p = self.params
+        if st is None or t_s - st.t_sample_s > p.stale_s or st.flags & _NO_ATTITUDE:
+            return EMERGENCY
+        cov = st.cov_diag
+        if max(cov[6], cov[7], cov[8]) > p.inertial_attitude_std_max_rad**2:
+            return EMERGENCY
+        if max(cov[3], cov[4], cov[5]) > p.inertial_velocity_std_max_m_s**2:
+            return INERTIAL_ATTITUDE
+        return INERTIAL_VELOCITY
+
+    def _safe_output(self, t_s: float, st, ref, flags: int, q_arm) -> None:
+        mode = self.safe_mode(st, t_s)
+        self._set_mode(t_s, mode)
+        if mode == EMERGENCY:
+            src = self._last_ref
+            R_ref = rot_from_quat(src.q_W_R) if src is not None else self._hold.R_W_R
+            out = self.ctl.open_loop(R_ref, q_arm)
+            self._publish(t_s, t_s, out)
+            return
+        R_W_R = rot_from_quat(st.q_W_R)
+        vref = self._hold_ref(st, R_W_R, q_arm) if flags & REF_STALE else _vehicle_ref(ref)
+        v = st.v_W_R if mode == INERTIAL_VELOCITY else None
+        out = self.ctl.inertial(R_W_R, st.omega_R, v, vref, q_arm, self.params.inertial_sink_m_s)
+        self._publish(t_s, st.t_sample_s, out)
+
+    def _set_mode(self, t_s: float, mode: str) -> None:
+        if mode != self.mode:
+            sev = Event.INFO if mode == NORMAL else Event.WARNING
+            self.pub_event.publish(
+                Event(t_s, t_s, severity=sev, source=self.name, text=f"mode: {mode}")
+            )
+            self.mode = mode
 
     # ---- helpers ----------------------------------------------------------------------------
 

@@ -85,3 +85,40 @@ def test_end_effector_variant_uses_the_nominal_tip_velocity(model, params):
     np.testing.assert_allclose(
         w[:3] - [0, 0, model.weight_n], params.position.kd_n_s_per_m * v_des, atol=1e-9
     )
+
+
+def _rot_y(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def test_inertial_output_sinks_and_never_climbs(model, params):
+    """Position lost (velocity kept): the reference velocity is tracked, but its climb is
+    replaced by the sink rate; at the sink rate the vertical force is the weight."""
+    ctl = VehicleController(model, params)
+    sink = params.inertial_sink_m_s
+    climb = replace(_ref(model, Z3), v_W_R=np.array([0.1, 0.0, 0.3]))
+    out = ctl.inertial(np.eye(3), Z3, Z3, climb, Q_ARM, sink)
+    kd = params.position.kd_n_s_per_m
+    weight = ctl.g1_W[2]
+    assert out.wrench[2] == pytest.approx(weight - kd[2] * sink, rel=1e-9)
+    assert out.wrench[0] == pytest.approx(kd[0] * 0.1, rel=1e-9)  # the retreat's velocity
+    sinking = ctl.inertial(np.eye(3), Z3, np.array([0.0, 0.0, -sink]), climb, Q_ARM, sink)
+    assert sinking.wrench[2] == pytest.approx(weight, rel=1e-9)
+
+
+def test_inertial_output_keeps_the_attitude_closed_loop(model, params):
+    """Unlike the open loop, a pitch error gives a restoring torque, with or without a
+    velocity estimate."""
+    ctl = VehicleController(model, params)
+    ref = _ref(model, Z3)
+    level = ctl.inertial(np.eye(3), Z3, None, ref, Q_ARM, 0.05).wrench[4]
+    for v in (None, Z3):
+        tilted = ctl.inertial(_rot_y(0.1), Z3, v, ref, Q_ARM, 0.05).wrench[4]
+        # K_R^P e_R restores (the arm's gravity torque g2 also changes with the tilt)
+        assert tilted - level < -0.5 * params.attitude.kp_nm_per_rad[1] * 0.1
+    open_loop = ctl.open_loop(np.eye(3), Q_ARM).wrench[4]
+    assert ctl.open_loop(np.eye(3), Q_ARM).wrench[4] == open_loop  # no attitude input at all
+    # without a velocity estimate: the emergency descent's force
+    f = ctl.inertial(np.eye(3), Z3, None, ref, Q_ARM, 0.05).wrench[2]
+    assert f == pytest.approx(ctl.g1_W[2] - ctl.mass_kg * params.emergency_descent_m_s2)

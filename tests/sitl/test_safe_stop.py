@@ -87,6 +87,11 @@ def test_sigterm_in_the_air_lands_then_stops(tmp_path):
     # ... the daemon said why it kept flying, and it stopped the motors once down: at the end
     # the feet are on the ground and the propellers are spinning down from hover speed
     log = (tmp_path / "stack.log").read_text()
-    assert re.search(r"stop requested in (takeoff|hover): landing first", log), log
+    # (with the mission flying, the stop is the mission's abort: retreat from the pipe, land)
+    assert re.search(
+        r"stop requested in (takeoff|hover): landing first"
+        r"|stop requested in (takeoff|transfer|approach): mission abort",
+        log,
+    ), log
     assert after[-1, head.index("feet_on_ground[count]")] >= 3
     assert np.max(w[-1]) < 0.7 * np.min(w[0])
