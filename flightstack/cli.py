@@ -46,6 +46,8 @@ def _cmd_status(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    import zenoh
+
     from .app import DeviceError, UnknownTaskError, build_daemon
     from .core.executive import WiringError
     from .core.validate import ConfigError
@@ -57,6 +59,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         daemon = build_daemon(cfg, lockstep=args.lockstep)
     except (UnknownTaskError, DeviceError, WiringError, ConfigError, MissionSetupError) as e:
         print(f"flightstack: cannot start: {e}", file=sys.stderr)
+        return 2
+    except zenoh.ZError as e:  # e.g. a listen endpoint already in use by another process
+        print(f"flightstack: cannot start: bus {list(cfg.bus.listen)}: {e}", file=sys.stderr)
         return 2
     ex = daemon.executive
     from .daemon.safe_stop import SafeStop
