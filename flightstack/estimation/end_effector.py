@@ -41,9 +41,8 @@ import numpy as np
 from ..config.estimation import EndEffectorConfig
 from ..model import arm
 from ..model.robot_model import RobotModel
-from ..model.so3 import quat_conj, quat_log, quat_mul, quat_to_rot, rot_to_quat
 from .health import Flag
-from .quat_batch import exp_small_into, mul_into, normalize_into, rot_into
+from .quat_batch import exp_small_into, log_into, mul_into, rot_to_quat_into
 
 FUSED, GATED, NO_ARM, NO_VEHICLE, INVALID = range(5)
 
@@ -67,6 +66,9 @@ class _ArmRing:
         self.p_R_E = np.zeros((capacity, 3))
         self.q_R_E = np.zeros((capacity, 4))
         self.J = np.zeros((capacity, 6, 2))  # [v_E; omega_E] (R) per joint rate
+        self.twist = np.zeros((capacity, 6))  # J @ v_arm: [v_E; omega_E] relative to R, in R
+        # the same in plain floats, for the 1 kHz output (numpy's per-call cost dominates)
+        self.fast: list[tuple] = [((0.0,) * 3, (1.0, 0.0, 0.0, 0.0), (0.0,) * 6)] * capacity
         self.head = -1
 
     def push(self, t_s, v_arm, p_R_E, q_R_E, J) -> None:
@@ -78,6 +80,12 @@ class _ArmRing:
             p_R_E,
             q_R_E,
             J,
+        )
+        np.matmul(self.J[i], self.v_arm[i], out=self.twist[i])
+        self.fast[i] = (
+            tuple(self.p_R_E[i].tolist()),
+            tuple(self.q_R_E[i].tolist()),
+            tuple(self.twist[i].tolist()),
         )
 
     def at_or_before(self, t_s: float) -> int | None:
@@ -109,6 +117,8 @@ class EndEffectorEstimator:
         self.last_rejected = False
         self._qtmp = np.zeros(4)
         self._R = np.eye(3)
+        self._phi_key: list[float] = [0.0, 0.0, 0.0]
+        self._phi_q = (1.0, 0.0, 0.0, 0.0)
 
     # ---- inputs ----------------------------------------------------------------------------
 
@@ -121,7 +131,7 @@ class EndEffectorEstimator:
         v_arm = arm.joint_vel_from_motor(m, v_motor)
         T = arm.arm_transforms(m, q_arm)
         J = arm.arm_jacobian_R(m, q_arm)
-        self._arm.push(t_s, v_arm, T[-1][:3, 3], rot_to_quat(T[-1][:3, :3]), J)
+        self._arm.push(t_s, v_arm, T[-1][:3, 3], rot_to_quat_into(T[-1][:3, :3], self._qtmp), J)
         self.t_arm_s = t_s
         return True
 
@@ -133,7 +143,7 @@ class EndEffectorEstimator:
             return None
         r = self._arm
         h = min(max(t_s - r.t_s[i], 0.0), self.cfg.arm_extrapolation_max_s)
-        twist = r.J[i] @ r.v_arm[i]  # [v_E; omega_E] in R
+        twist = r.twist[i]  # [v_E; omega_E] in R
         np.multiply(twist[:3], h, out=p_out)
         p_out += r.p_R_E[i]
         mul_into(exp_small_into(twist[3:] * h, self._qtmp), r.q_R_E[i], q_out)
@@ -160,10 +170,22 @@ class EndEffectorEstimator:
         if self._tip_R(t_capture_s, p_R_E, q_R_E) is None:
             return NO_ARM
         cfg = self.cfg
-        R_W_R = quat_to_rot(x_vehicle[6:10])
-        y_d = R_W_R.T @ (p_W_E - x_vehicle[0:3]) - p_R_E
-        q_nom = quat_mul(x_vehicle[6:10], q_R_E)
-        y_phi = quat_log(quat_mul(quat_conj(q_nom), q_W_E / np.linalg.norm(q_W_E)))
+        X = x_vehicle.tolist()
+        q_WR = X[6:10]
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rot(q_WR)
+        ex, ey, ez = (a - b for a, b in zip(p_W_E.tolist(), X[0:3], strict=True))
+        px, py, pz = p_R_E.tolist()
+        y_d = np.array(  # R_W_R^T (p_W_E - p_W_R) - p_R_E
+            (
+                r00 * ex + r10 * ey + r20 * ez - px,
+                r01 * ex + r11 * ey + r21 * ez - py,
+                r02 * ex + r12 * ey + r22 * ez - pz,
+            )
+        )
+        qw, qx, qy, qz = _qmul(q_WR, q_R_E.tolist())  # the nominal q_W_E
+        n = math.sqrt(sum(c * c for c in q_W_E.tolist()))
+        q_rel = _qmul((qw, -qx, -qy, -qz), [c / n for c in q_W_E.tolist()])
+        y_phi = log_into(np.array(q_rel), np.empty(3))
         lever2 = float(p_R_E @ p_R_E)
         r_d = cfg.position_std_m**2 + pos_var_m2 + lever2 * att_var_rad2
         r_phi = cfg.attitude_std_rad**2 + att_var_rad2
@@ -207,22 +229,62 @@ class EndEffectorEstimator:
     # ---- output ----------------------------------------------------------------------------
 
     def estimate(self, t_s: float, x_vehicle: np.ndarray, omega_R: np.ndarray) -> EeEstimate | None:
-        """The tip at ``t_s`` from the vehicle state then; None without arm samples."""
-        p_R_E, q_R_E = np.empty(3), np.empty(4)
-        twist = self._tip_R(t_s, p_R_E, q_R_E)
-        if twist is None:
+        """The tip at ``t_s`` from the vehicle state then; None without arm samples.
+
+        Plain floats throughout (3-vectors and one rotation: numpy's per-call cost would be
+        most of the 1 kHz budget); the same formulas as :meth:`_tip_R` and the module doc."""
+        r = self._arm
+        i = r.at_or_before(t_s)
+        if i is None:
             return None
-        R = rot_into(x_vehicle[6:10], self._R)
-        r_R = p_R_E + self.d_R
-        p = x_vehicle[0:3] + R @ r_R
-        q = mul_into(x_vehicle[6:10], q_R_E, np.empty(4))
-        mul_into(q, exp_small_into(self.phi_E, self._qtmp), q)
-        normalize_into(q)
-        # omega x r in plain floats (numpy's per-call cost dominates at this size)
-        (wx, wy, wz), (rx, ry, rz) = omega_R.tolist(), r_R.tolist()
-        w_x_r = np.array([wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx])
-        v = x_vehicle[3:6] + R @ (w_x_r + twist[:3] + self.d_rate_R)
-        return EeEstimate(p, q, v, R @ self.d_R, t_s - self.t_fused_s)
+        h = min(max(t_s - float(r.t_s[i]), 0.0), self.cfg.arm_extrapolation_max_s)
+        (px, py, pz), q_RE, (tvx, tvy, tvz, twx, twy, twz) = r.fast[i]
+        # nominal tip in R, extrapolated with the joint rates, plus the estimated offset
+        dx, dy, dz = self.d_R.tolist()
+        rx, ry, rz = px + tvx * h + dx, py + tvy * h + dy, pz + tvz * h + dz
+        X = x_vehicle.tolist()
+        q_WR = X[6:10]
+        R = _rot(q_WR)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+        p = (
+            X[0] + r00 * rx + r01 * ry + r02 * rz,
+            X[1] + r10 * rx + r11 * ry + r12 * rz,
+            X[2] + r20 * rx + r21 * ry + r22 * rz,
+        )
+        q = _qmul(_qmul(q_WR, _qmul(_qexp(twx * h, twy * h, twz * h), q_RE)), self._q_phi())
+        n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        if q[0] < 0.0:
+            n = -n
+        wx, wy, wz = omega_R.tolist()
+        ddx, ddy, ddz = self.d_rate_R.tolist()
+        ux = wy * rz - wz * ry + tvx + ddx  # omega x r + J_A v_arm + d_R_dot, in R
+        uy = wz * rx - wx * rz + tvy + ddy
+        uz = wx * ry - wy * rx + tvz + ddz
+        v = (
+            X[3] + r00 * ux + r01 * uy + r02 * uz,
+            X[4] + r10 * ux + r11 * uy + r12 * uz,
+            X[5] + r20 * ux + r21 * uy + r22 * uz,
+        )
+        d_W = (
+            r00 * dx + r01 * dy + r02 * dz,
+            r10 * dx + r11 * dy + r12 * dz,
+            r20 * dx + r21 * dy + r22 * dz,
+        )
+        return EeEstimate(
+            np.array(p),
+            np.array((q[0] / n, q[1] / n, q[2] / n, q[3] / n)),
+            np.array(v),
+            np.array(d_W),
+            t_s - self.t_fused_s,
+        )
+
+    def _q_phi(self) -> tuple[float, float, float, float]:
+        """``exp(phi_E)``, recomputed only when ``phi_E`` changed (at a fused pose)."""
+        key = self.phi_E.tolist()
+        if key != self._phi_key:
+            self._phi_key = key
+            self._phi_q = _qexp(*key)
+        return self._phi_q
 
     def flags(self, t_now_s: float) -> Flag:
         """End-effector status bits at ``t_now_s`` (see :mod:`.health`)."""
@@ -236,3 +298,34 @@ class EndEffectorEstimator:
         if t_now_s - self.t_arm_s > self.cfg.arm_stale_s:
             f |= Flag.ARM_STALE
         return f
+
+
+# ---- one quaternion / rotation in plain floats (tuples), for the 1 kHz output -------------
+
+
+def _qmul(p, q) -> tuple[float, float, float, float]:
+    pw, px, py, pz = p
+    qw, qx, qy, qz = q
+    return (
+        pw * qw - px * qx - py * qy - pz * qz,
+        pw * qx + px * qw + py * qz - pz * qy,
+        pw * qy - px * qz + py * qw + pz * qx,
+        pw * qz + px * qy - py * qx + pz * qw,
+    )
+
+
+def _qexp(x: float, y: float, z: float) -> tuple[float, float, float, float]:
+    """As :func:`.quat_batch.exp_small_into`."""
+    th = math.sqrt(x * x + y * y + z * z)
+    s = math.sin(0.5 * th) / th if th > 1e-9 else 0.5 - th * th / 48.0
+    return (math.cos(0.5 * th), s * x, s * y, s * z)
+
+
+def _rot(q) -> tuple[tuple[float, float, float], ...]:
+    """As :func:`.quat_batch.rot_into`."""
+    w, x, y, z = q
+    return (
+        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+    )

@@ -121,6 +121,15 @@ class QuatBatch:
         np.matmul(outer.reshape(m, 16), HAMILTON, out=out)
         return out
 
+    def bilinear(self, p: np.ndarray, q: np.ndarray, C: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Row by row ``outer(p, q).ravel() @ C``: (m, 4), (m, 4), (16, 4) -> out (m, 4) (with
+        ``C = HAMILTON`` the Hamilton products)."""
+        m = p.shape[0]
+        outer = self._outer[:m]
+        np.multiply(p[:, :, None], q[:, None, :], out=outer)
+        np.matmul(outer.reshape(m, 16), C, out=out)
+        return out
+
     def rot(self, q: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Rotation matrices of unit quaternions: (m, 4) -> out (m, 3, 3)."""
         m = q.shape[0]
@@ -209,3 +218,23 @@ def conj_mul_into(p: np.ndarray, q: np.ndarray, out: np.ndarray) -> np.ndarray:
     out[2] = pw * qy + px * qz - py * qw - pz * qx
     out[3] = pw * qz - px * qy + py * qx - pz * qw
     return out
+
+
+def rot_to_quat_into(R: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Unit quaternion (``w >= 0``) of one rotation matrix, Shepperd's method in plain floats
+    (as ``so3.rot_to_quat``: the largest squared component is the pivot)."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    tr = r00 + r11 + r22
+    k = max(range(4), key=(tr, r00, r11, r22).__getitem__)
+    pivot = (tr, r00, r11, r22)[k]
+    s = 2.0 * math.sqrt(max(1.0 + 2.0 * pivot - tr, 1e-300))  # 4 * |pivot component|
+    if k == 0:
+        q = (0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s)
+    elif k == 1:
+        q = ((r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s)
+    elif k == 2:
+        q = ((r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s)
+    else:
+        q = ((r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s)
+    out[0], out[1], out[2], out[3] = q
+    return normalize_into(out)

@@ -125,13 +125,18 @@ class VehicleEstimator:
         self._u_gyro = np.zeros(3)  # step-averaged input
         self._u_acc = np.zeros(3)
         self._R = np.eye(3)
+        self._f = np.zeros(3)
+        self._a = np.zeros(3)
         self._biases = np.zeros(6)  # kept across a reset when sane
 
     # ---- IMU -------------------------------------------------------------------------------
 
     def imu(self, t_s: float, gyro_R: np.ndarray, acc_R: np.ndarray) -> None:
         """One IMU sample (rad/s, m/s^2, in R) taken at ``t_s``."""
-        if not (math.isfinite(t_s) and np.isfinite(gyro_R).all() and np.isfinite(acc_R).all()):
+        finite = all(map(math.isfinite, gyro_R.tolist())) and all(
+            map(math.isfinite, acc_R.tolist())
+        )
+        if not (math.isfinite(t_s) and finite):
             self.counters.imu_invalid += 1
             if self.initialised:
                 self._reset("non-finite IMU sample")
@@ -329,7 +334,9 @@ class VehicleEstimator:
     def a_W(self) -> np.ndarray:
         """Acceleration (m/s^2, W), gravity removed: R (acc - b_a) + g."""
         rot_into(self.ukf.x[L.X_Q], self._R)
-        return self._R @ (self._acc - self.ukf.x[L.X_BA]) + G_W
+        np.subtract(self._acc, self.ukf.x[L.X_BA], out=self._f)
+        np.matmul(self._R, self._f, out=self._a)
+        return self._a + G_W
 
     def state_at(self, t_s: float) -> np.ndarray | None:
         """Nominal state of the stored step nearest ``t_s`` (a view), None if not stored."""
