@@ -152,6 +152,9 @@ flight:
   motor_stop_timeout_s: 5.0   # the link ramps down in 1 s (links.tk3.ramp_down_s), then stops
   landed_speed_m_s: 0.02      # landed: descent played and |v_z| below this for landed_time_s
   landed_time_s: 0.5
+  landed_timeout_s: 3.0       # descent played, not still for 3 s: the motors stop anyway (the
+                              # reference is 5 cm below the ground: the legs are pressed down).
+                              # Without MoCap the velocity estimate drifts (docs/mission.md)
   stale_s: 0.5                # as control.safety.stale_s
   start_tolerance_m: 0.05     # a mission trajectory must start within 5 cm of the hover pose,
   start_tolerance_rad: 0.05   # ... and within ~3 deg of its attitude and arm joints

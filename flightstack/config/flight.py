@@ -43,6 +43,12 @@ class FlightConfig:
         "m/s", 1.0, "landed: speed below this for landed_time_s at the end of the descent"
     )
     landed_time_s: float = _pos("s", 10.0, "see landed_speed_m_s")
+    landed_timeout_s: float = _pos(
+        "s",
+        60.0,
+        "descent played and still not still after this: landed anyway (the legs are pressed "
+        "down; a drifting velocity estimate must not keep the motors on)",
+    )
     stale_s: float = _pos("s", 5.0, "state, end-effector, arm or motor state older: not ready")
     start_tolerance_m: float = _pos(
         "m", 1.0, "a trajectory handed to the sequence must start this close to the hover pose"

@@ -89,6 +89,7 @@ class SequenceParams:
     motor_stop_timeout_s: float
     landed_speed_m_s: float
     landed_time_s: float
+    landed_timeout_s: float  # descent played this long without being still: landed anyway
     start_tolerance_m: float
     start_tolerance_rad: float
     ramp_up_s: float  # the tk3 link's input ramp once all motors spin
@@ -136,6 +137,7 @@ class FlightSequence:
         self._ready_since: float | None = None
         self._all_spin_s: float | None = None
         self._still_since: float | None = None
+        self._played_since: float | None = None  # landing: when the descent was played
         self._commands: list[Command] = []
         self._to_fly: Trajectory | None = None
         self._land_pending = False
@@ -275,11 +277,21 @@ class FlightSequence:
             return
         tr = self.traj.landing(waypoint_of(last), self.ground.p_W_R[2], self.traj.tip_offset(last))
         self._play(tr, out)
-        self._still_since = None
+        self._still_since = self._played_since = None
         self._enter(Phase.LANDING, i.t_s, out)
 
     def _landing(self, i: FlightInputs, out: FlightOutput) -> None:
         if not i.played:
+            self._played_since = None
+            return
+        if self._played_since is None:
+            self._played_since = i.t_s
+        if i.t_s - self._played_since >= self.p.landed_timeout_s:
+            out.events.append(
+                (WARNING, f"not still {self.p.landed_timeout_s:g} s after the descent: landed")
+            )
+            out.motor = Motor.STOP
+            self._enter(Phase.MOTOR_STOP, i.t_s, out)
             return
         if abs(float(i.v_W_R[2])) < self.p.landed_speed_m_s:
             if self._still_since is None:

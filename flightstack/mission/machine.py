@@ -94,6 +94,11 @@ def plan_phase(segment_name: str) -> MissionPhase:
     raise ValueError(f"unknown plan segment '{segment_name}'")
 
 
+# Faults that leave the position to the inertial prediction alone (it drifts within seconds):
+# the retreat goes down at once (maneuvers.retreat, descend_to_z_m).
+POSITION_LOST = ("mocap lost", "estimator unhealthy")
+
+
 class Operator(enum.IntEnum):
     """Operator requests (the actions of core.msgs.MissionCommand that concern the mission)."""
 
@@ -139,6 +144,7 @@ class MissionOutput:
     flight: Command | None = None
     maneuver: Maneuver | None = None
     resume_at_s: float = 0.0  # REAPPROACH: plan time to resume at
+    descend: bool = False  # RETREAT: the position is lost, go down at once
     events: list[tuple[int, str]] = field(default_factory=list)
 
 
@@ -315,6 +321,7 @@ class MissionMachine:
             self._enter(MissionPhase.SAFE_LANDING, i.t_s, out)
         elif ph in FLYING:
             out.maneuver = Maneuver.RETREAT
+            out.descend = reason in POSITION_LOST
             self._enter(MissionPhase.RETREAT, i.t_s, out)
         # landing, retreat, safe landing: already on the way down
 

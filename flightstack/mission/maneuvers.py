@@ -114,8 +114,11 @@ def retreat(
     hold_s: float,
     backoff_m: float,
     near_surface_m: float,
+    descend_to_z_m: float | None = None,
 ) -> Trajectory:
-    """Away from the pipe from the pose held (see the module)."""
+    """Away from the pipe from the pose held (see the module). With ``descend_to_z_m`` (the
+    position is lost: every second on the inertial prediction counts), the back-off, the fold
+    and the descent to that height are one motion, and the landing follows at once."""
     p_E = held.p_W_E
     to_axis = pipe.to_pipe(p_E)
     radial_P = np.array([0.0, to_axis[1], to_axis[2]])
@@ -138,10 +141,15 @@ def retreat(
     # and fold the arm where the probe is far from the pipe (folding first would swing the
     # tip back towards it).
     b = _shifted(a, backoff_m * horiz)
-    parts.append(with_tip_offset(g.goto(a, b, RETREAT_SEGMENT), off))
     yaw = rpy_from_rot(quat_to_rot(b.q_W_R))[2]
     level = rot_to_quat(rot_from_rpy(np.array([0.0, 0.0, yaw])))
-    away = Waypoint(b.p_W_R, level, np.asarray(folded_q_arm, float))
+    if descend_to_z_m is None:
+        parts.append(with_tip_offset(g.goto(a, b, RETREAT_SEGMENT), off))
+        away = Waypoint(b.p_W_R, level, np.asarray(folded_q_arm, float))
+    else:
+        b = a  # one motion: away, down, level, folded
+        down = np.array([*(a.p_W_R[:2] + backoff_m * horiz[:2]), descend_to_z_m])
+        away = Waypoint(down, level, np.asarray(folded_q_arm, float))
     fold = tip.apply(g.goto(b, away, RETREAT_SEGMENT))
     # The fold's tip is the calibrated elastic arm's; the parts before kept the reference's own
     # offset (the planner's deflection): fade the difference out along the fold, so that the

@@ -83,6 +83,7 @@ class FlightTask(Task):
                 motor_stop_timeout_s=cfg.motor_stop_timeout_s,
                 landed_speed_m_s=cfg.landed_speed_m_s,
                 landed_time_s=cfg.landed_time_s,
+                landed_timeout_s=cfg.landed_timeout_s,
                 start_tolerance_m=cfg.start_tolerance_m,
                 start_tolerance_rad=cfg.start_tolerance_rad,
                 ramp_up_s=ramp_up_s,

@@ -111,6 +111,7 @@ class MissionTask(Task):
         expected_hz: dict[str, float],
         calibration_loaded: bool,
         stale_s: float,
+        touchdown_depth_m: float = 0.05,
         name: str | None = None,
     ):
         super().__init__(timing, name)
@@ -123,6 +124,7 @@ class MissionTask(Task):
         self.expected_hz = expected_hz
         self.calibration_loaded = calibration_loaded
         self.stale_s = stale_s
+        self.touchdown_depth_m = touchdown_depth_m
         pipe = mission.pipe
         self.pipe = Pipe.from_survey(
             pipe.center_W_m, pipe.axis_yaw_rad, pipe.axis_pitch_rad, pipe.diameter_m,
@@ -212,7 +214,7 @@ class MissionTask(Task):
             )
         )
         if out.maneuver is not None:
-            self._fly(t_s, out.maneuver, out.resume_at_s)
+            self._fly(t_s, out.maneuver, out.resume_at_s, out.descend)
         if out.flight is not None:
             self.flight.command(out.flight)
         for severity, text in out.events:
@@ -332,7 +334,7 @@ class MissionTask(Task):
 
     # ---- what the machine asks --------------------------------------------------------------
 
-    def _fly(self, t_s: float, maneuver: Maneuver, resume_at_s: float) -> None:
+    def _fly(self, t_s: float, maneuver: Maneuver, resume_at_s: float, descend: bool) -> None:
         held = self.flight.player.last
         if held is None:
             self._event(t_s, Event.ERROR, f"{maneuver.value}: no reference held")
@@ -358,6 +360,7 @@ class MissionTask(Task):
                 fs.retreat_hold_s,
                 fs.backoff_m,
                 fs.near_surface_m,
+                self._touchdown_z() if descend else None,
             )
         try:
             self.flight.fly(traj)
@@ -367,6 +370,13 @@ class MissionTask(Task):
                 self.flight.command(Command.LAND)
             return
         self._flying, self._plan_offset = traj, offset
+
+    def _touchdown_z(self) -> float | None:
+        """The vehicle's height pressed on the ground it took off from (as its landing)."""
+        ground = self.flight.seq.ground
+        if ground is None:
+            return None
+        return float(ground.p_W_R[2]) - self.touchdown_depth_m
 
     def _event(self, t_s: float, severity: int, text: str) -> None:
         self.pub_event.publish(Event(t_s, t_s, severity=severity, source=self.name, text=text[:96]))
@@ -445,4 +455,5 @@ def make_mission_task(ctx, timing: TaskTiming) -> MissionTask:
         expected,
         calibration_loaded=ctx.task("ec", required=False) is not None,
         stale_s=ctx.cfg.flight.stale_s,
+        touchdown_depth_m=float(ref.touchdown_depth_m),
     )

@@ -39,6 +39,7 @@ def params(**kw) -> SequenceParams:
         motor_stop_timeout_s=5.0,
         landed_speed_m_s=0.02,
         landed_time_s=0.5,
+        landed_timeout_s=3.0,
         start_tolerance_m=0.05,
         start_tolerance_rad=0.05,
         ramp_up_s=3.0,
@@ -266,3 +267,27 @@ def test_the_elastic_tip_sags_under_gravity_and_the_calibration_reproduces_a_mea
     p_W_R = tip.vehicle_for_tip(np.array([1.6, 0.0, 1.2]), R, Q_ARM)
     hold = gen.hover(model, gen.Waypoint(p_W_R, rot_to_quat(R), Q_ARM), 0.0, 100)
     assert tip.apply(hold).p_W_E[0] == pytest.approx([1.6, 0.0, 1.2])
+
+
+def test_a_landing_with_a_drifting_velocity_estimate_stops_the_motors_after_the_timeout(seq):
+    """Without MoCap the estimated vertical velocity drifts: the vehicle sits on its pressed
+    legs but never looks still; the motors stop ``landed_timeout_s`` after the descent ended."""
+    w = World()
+    run_until(w, seq, Phase.MOTOR_START)
+    w.spinning = 6
+    run_until(w, seq, Phase.HOVER)
+    seq.command(Command.LAND)
+    run_until(w, seq, Phase.LANDING)
+    t_end = w.t + w.traj.duration_s
+    drift = np.array([0.0, 0.0, -0.04])  # 4 cm/s of estimated sink, above landed_speed_m_s
+    stop_t = None
+    while stop_t is None:
+        inp = w.inputs()
+        inp.v_W_R = drift
+        out = seq.step(inp)
+        w.t += PERIOD
+        if out.motor is Motor.STOP:
+            stop_t = w.t
+        assert w.t < t_end + 10.0
+    assert seq.phase is Phase.MOTOR_STOP
+    assert stop_t - t_end == pytest.approx(3.0, abs=3 * PERIOD)

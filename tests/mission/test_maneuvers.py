@@ -127,3 +127,23 @@ def test_retreat_far_from_the_pipe_does_not_back_off_first(setup):
                    0.3, 0.15)  # fmt: skip
     hold = traj.t_s <= traj.t0_s + 2.0
     assert np.allclose(traj.p_W_R[hold], held.p_W_R)  # straight into the hold
+
+
+def test_retreat_with_the_position_lost_goes_down_at_once_clear_of_the_pipe(setup):
+    model, plan, g, pipe, m = setup
+    tr, t = in_contact_sample(plan)
+    held = tr.sample(t)
+    folded = np.array(m.departure.q_arm_rad)
+    z_ground = 0.23 - 0.05
+    fast = retreat(g, TipModel(model), held, pipe, folded, 0.10, 0.5, 0.30, 0.15, z_ground)
+    slow = retreat(g, TipModel(model), held, pipe, folded, 0.10, 0.5, 0.30, 0.15)
+    assert fast.p_W_R[-1][2] == pytest.approx(z_ground) and np.allclose(fast.q_arm[-1], folded)
+    # on the ground within 10 s (the normal way: the retreat, then a 1.4 m descent at the
+    # landing speed, 0.15 m/s, alone more than 9 s)
+    assert fast.duration_s < 10.0 < slow.duration_s + 1.4 / 0.15
+    gap = surface_distance(pipe, fast.p_W_E)
+    k_out = int(np.argmax(gap >= 0.10 - 1e-6))
+    # the fold now overlaps the back-off: its swing may take back a few millimetres of the
+    # 10 cm, never the clearance
+    assert gap[k_out:].min() >= 0.095
+    assert not check_trajectory(model, fast)
