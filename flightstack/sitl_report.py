@@ -55,7 +55,7 @@ def finish_run(opts, run_dir: Path, run, wall_s: float) -> int:
         return 1
     log = run_dir / "log.ulg"
     try:
-        write_sitl_log(stack_logs[-1], truth, resolved_scenario_text(run.scenario, run.seed), log)
+        write_sitl_log(stack_logs[-1], truth, resolved_scenario_text(opts.scenario, run.seed), log)
         stack_logs[-1].unlink()
     except (SitlLogError, OSError) as e:
         print(f"sitl: cannot write {log}: {e}", file=sys.stderr)
