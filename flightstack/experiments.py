@@ -7,7 +7,10 @@ Experiments (issue 10; ``--only`` selects some of them by name):
 - ``controller_comparison``: the nominal scenario flown with the *end-effector PD* (a copy of
   ``config/stack.yaml`` with ``control.position.derivative_feedback: end_effector``, written to
   ``DIR/stack_ee_pd.yaml``), against the displaced PD of the ``nominal`` runs (selecting the
-  comparison also runs ``nominal``: it is one half of it).
+  comparison also runs ``nominal``: it is one half of it). Both fly the same plan, made with
+  the displaced PD (``DIR/plan_displaced_pd.traj.csv``): the planner's control-aware check
+  simulates the configured controller and refuses to plan for the end-effector PD (its
+  predicted air gap diverges), which is itself the comparison's first result.
 
 Seeds: run ``i`` (``0 <= i < --seeds``) of an experiment uses ``seed(scenario) + i``, the
 scenario file's ``seed`` (``extends`` followed) plus ``i``; the comparison uses the nominal
@@ -511,6 +514,22 @@ def scenario_seed(scenario: str, scenarios_dir: Path = Path("config/scenarios"))
     raise ValueError(f"{scenario}: no seed in the scenario or what it extends")
 
 
+PLAN_FILE = "plan_displaced_pd.traj.csv"
+
+
+def write_plan(stack: Path, out: Path) -> Path:
+    """The mission of ``stack`` planned with its own (displaced-PD) controller, for the
+    comparison's end-effector-PD runs. Raises RuntimeError if the planner fails."""
+    mission = yaml.safe_load(stack.read_text())["mission"]["mission_file"]
+    path = out / PLAN_FILE
+    cmd = [sys.executable, "-m", "flightstack.cli", "plan", "--mission", mission,
+           "--out", str(path), "--config", str(stack)]  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"planning {mission} failed: {done.stderr.strip()[-500:]}")
+    return path
+
+
 def write_stack_variant(base: Path, changes: Sequence[tuple[str, Any]], out: Path) -> Path:
     """A copy of ``base`` with the dotted keys in ``changes`` set. The text is kept (comments
     too) when each key's line can be edited in place, and checked by parsing: the result must
@@ -668,7 +687,10 @@ def plan_jobs(
         exp = EXPERIMENTS[n]
         config = stack
         if exp.stack_variant:
-            config = write_stack_variant(stack, exp.stack_variant, out / "stack_ee_pd.yaml")
+            # The same plan as the displaced PD's: the planner's control-aware check simulates
+            # the configured controller, and with the end-effector PD it refuses to plan.
+            changes = (*exp.stack_variant, ("mission.plan_file", str(out / PLAN_FILE)))
+            config = write_stack_variant(stack, changes, out / "stack_ee_pd.yaml")
         base = scenario_seed(exp.scenario, scenarios_dir)
         for i in range(seeds):
             seed = base + i
@@ -778,6 +800,12 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path("runs") / f"experiments-{time.strftime('%Y%m%d-%H%M%S')}"
     out.mkdir(parents=True, exist_ok=True)
     jobs, results = plan_jobs(names, args.seeds, out, args.config, args.duration)
+    if any(EXPERIMENTS[n].stack_variant for n in names):
+        try:
+            write_plan(args.config, out)
+        except RuntimeError as e:
+            print(f"experiments: {e}", file=sys.stderr)
+            return 2
     header = {
         "created": time.strftime("%Y-%m-%d %H:%M:%S"),
         "seeds": args.seeds,
