@@ -47,6 +47,8 @@ links:
     bodies:
       othex: {streaming_id: 1}
       ee: {streaming_id: 2}
+    allow_lan: false          # true on the robot, host then the robot's LAN address
+    server: ""                # robot: "<MoCap PC ip>:1510" (Motive's command port)
   ec:                         # eddy-current instrument
     device: /dev/ttyUSB2
     baud: 921600

@@ -55,6 +55,21 @@ class MocapSection:
     port: int = param("-", 1024, 65535, "local UDP port the frames are sent to")
     clock_hz: float = param("Hz", 1, 1e10, "tick rate of the server's high-resolution stamps")
     bodies: dict[str, MocapBody] = param("-", doc="name -> body; published on mocap/<name>")
+    allow_lan: bool = param(
+        "-", doc="true on the robot: host may be a LAN address (false: loopback only, SITL/HIL)"
+    )
+    server: str = param(
+        "-",
+        doc="'ip:port' of the NatNet server's command port: a connect request is sent there at "
+        "start-up so it streams to us (OptiTrack Motive: port 1510); empty: none (the SITL "
+        "server streams unasked)",
+    )
+
+    def __post_init__(self) -> None:
+        if self.server:
+            host, sep, port = self.server.rpartition(":")
+            if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+                raise ValueError(f"server '{self.server}': expected 'ip:port', e.g. 10.0.0.5:1510")
 
 
 @dataclass(frozen=True)

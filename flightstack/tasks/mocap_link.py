@@ -11,14 +11,20 @@ from ..drivers.natnet import NatNetClient, NatNetClientConfig
 
 
 def make_mocap(section: MocapSection) -> NatNetClient:
-    return NatNetClient(
+    """The client bound to ``host:port``; with ``server`` set, asked to stream to us."""
+    client = NatNetClient(
         NatNetClientConfig(
             port=section.port,
             host=section.host,
             bodies=tuple((b.streaming_id, name) for name, b in section.bodies.items()),
             clock_hz=section.clock_hz,
+            allow_non_loopback=section.allow_lan,
         )
     )
+    if section.server:
+        host, _, port = section.server.rpartition(":")
+        client.connect((host, int(port)))
+    return client
 
 
 class MocapLinkTask(Task):
