@@ -145,6 +145,7 @@ class MissionOutput:
     maneuver: Maneuver | None = None
     resume_at_s: float = 0.0  # REAPPROACH: plan time to resume at
     descend: bool = False  # RETREAT: the position is lost, go down at once
+    fold_arm: bool = True  # RETREAT: fold the arm (not when the arm itself failed)
     events: list[tuple[int, str]] = field(default_factory=list)
 
 
@@ -322,6 +323,9 @@ class MissionMachine:
         elif ph in FLYING:
             out.maneuver = Maneuver.RETREAT
             out.descend = reason in POSITION_LOST
+            # a faulty arm does not follow a fold: the position law, on the measured tip,
+            # would chase the folding reference tip with the vehicle
+            out.fold_arm = reason != "arm fault"
             self._enter(MissionPhase.RETREAT, i.t_s, out)
         # landing, retreat, safe landing: already on the way down
 

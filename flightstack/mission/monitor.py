@@ -58,7 +58,8 @@ class Measured:
     mocap_age_s: float  # vehicle body
     state_healthy: bool
     imu_age_s: float
-    arm_bad: bool  # arm/state stale, not ok, or a servo hardware error
+    arm_age_s: float  # of the last arm/state
+    arm_bad: bool  # the last arm/state not ok (a servo did not answer) or a hardware error
     ec_age_s: float
     battery_v: float  # 0: unknown
     overrun_ratio: float  # of the executive's ticks over the last report period
@@ -79,6 +80,7 @@ class FaultMonitor:
         self._raise_if("tk3 link lost", m.imu_age_s > c.tk3_lost_s)
         self._raise_if("EC instrument lost", m.ec_age_s > c.ec_lost_s)
         self._persist(m.t_s, "estimator unhealthy", not m.state_healthy, c.estimator_unhealthy_s)
+        self._raise_if("arm fault", m.arm_age_s > c.arm_lost_s)
         self._persist(m.t_s, "arm fault", m.arm_bad, c.arm_lost_s)
         low = 0.0 < m.battery_v < c.battery_low_v
         self._persist(m.t_s, "battery low", low, c.battery_low_s)

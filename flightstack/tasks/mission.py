@@ -214,7 +214,7 @@ class MissionTask(Task):
             )
         )
         if out.maneuver is not None:
-            self._fly(t_s, out.maneuver, out.resume_at_s, out.descend)
+            self._fly(t_s, out.maneuver, out.resume_at_s, out.descend, out.fold_arm)
         if out.flight is not None:
             self.flight.command(out.flight)
         for severity, text in out.events:
@@ -277,7 +277,8 @@ class MissionTask(Task):
             mocap_age_s=t_s - self._mocap_t,
             state_healthy=bool(is_fresh(st, t_s, self.stale_s) and st.healthy),
             imu_age_s=self._imu_gap_s(t_s, imu, counts["imu"]),
-            arm_bad=not (is_fresh(arm, t_s, self.stale_s) and arm.ok and not arm.hw_error.any()),
+            arm_age_s=t_s - arm.t_sample_s if arm is not None else INF,
+            arm_bad=arm is not None and not (arm.ok and not arm.hw_error.any()),
             ec_age_s=t_s - raw.t_sample_s if raw is not None else INF,
             battery_v=bat.voltage_v if bat is not None else 0.0,
             overrun_ratio=self._overrun_ratio,
@@ -334,7 +335,9 @@ class MissionTask(Task):
 
     # ---- what the machine asks --------------------------------------------------------------
 
-    def _fly(self, t_s: float, maneuver: Maneuver, resume_at_s: float, descend: bool) -> None:
+    def _fly(
+        self, t_s: float, maneuver: Maneuver, resume_at_s: float, descend: bool, fold: bool
+    ) -> None:
         held = self.flight.player.last
         if held is None:
             self._event(t_s, Event.ERROR, f"{maneuver.value}: no reference held")
@@ -355,7 +358,7 @@ class MissionTask(Task):
                 self.flight.tip,
                 held,
                 self.pipe,
-                np.array(self.mission.departure.q_arm_rad),
+                np.array(self.mission.departure.q_arm_rad) if fold else held.q_arm.copy(),
                 fs.retreat_m,
                 fs.retreat_hold_s,
                 fs.backoff_m,

@@ -201,6 +201,7 @@ def test_a_fault_in_the_air_retreats_and_lands(fault):
     m = in_scan()
     out = m.step(scan(30.0, faults=(fault,)))
     assert out.maneuver is Maneuver.RETREAT and m.phase is MissionPhase.RETREAT
+    assert out.descend == (fault == "mocap lost") and out.fold_arm
     assert any(fault in text for _, text in out.events)
     # a second fault while retreating changes nothing; the first reason is kept
     out = m.step(inputs(31.0, Phase.MANEUVER, segment="retreat", faults=(fault, "arm fault")))
@@ -208,6 +209,12 @@ def test_a_fault_in_the_air_retreats_and_lands(fault):
     m.step(inputs(35.0, Phase.HOVER, played=True, faults=(fault,)))
     m.step(inputs(45.0, Phase.IDLE, faults=(fault,)))
     assert m.phase is MissionPhase.ABORTED and m.outcome == fault
+
+
+def test_an_arm_fault_retreats_without_folding_the_arm():
+    m = in_scan()
+    out = m.step(scan(30.0, faults=("arm fault",)))
+    assert out.maneuver is Maneuver.RETREAT and not out.fold_arm and not out.descend
 
 
 def test_a_fault_during_the_motor_start_stops_the_motors():

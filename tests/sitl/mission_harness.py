@@ -10,6 +10,7 @@ test reads the run's ``metrics.json`` and ``log.ulg`` (its ``truth`` topic and e
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,6 +35,9 @@ def short_mission(path: Path, passes: int = 1, axial_range=(-0.02, 0.10)) -> Pat
     m = yaml.safe_load((ROOT / "config/missions/pipe_weld.yaml").read_text())
     m["pattern"]["passes"] = passes
     m["region"]["axial_range_m"] = list(axial_range)
+    # the side facing the robot, as wide as the passes (the mission check wants it covered)
+    half_deg = math.degrees((passes - 1) * m["pattern"]["spacing_m"] / m["pipe"]["diameter_m"])
+    m["region"]["angular_range_deg"] = [90.0 - half_deg, 90.0 + half_deg]
     path.write_text(yaml.safe_dump(m, sort_keys=False))
     return path
 

@@ -20,6 +20,7 @@ from pymavlink import mavutil
 
 pytestmark = pytest.mark.slow
 
+SPEED_MIN_HZ = 15.0  # config/robot/othex.yaml motors.speed_min_hz: a running motor's idle
 T_FAULT_S = 31.0  # in the scan of the short mission (contact from ~21 s, scan from ~26 s)
 MIN_CLEARANCE_M = 0.05  # the plan keeps >= 0.05 m (mission tolerances.min_clearance_m)
 
@@ -48,10 +49,11 @@ def assert_safe_landing(f: Flight, reason: str, t_failsafe: float) -> None:
     assert t_off - t_failsafe < 5.0
     later = after["t_pub_s"] > t_off + 0.5
     assert np.all(after["contact_force_n"][later] == 0.0), "the probe touched the pipe again"
-    # on the ground, on its feet, motors stopped
+    # on the ground, on its feet, motors stopped (coasting below any running speed: the run
+    # ends once the board reports every motor stopped)
     assert after["feet_on_ground"][-1] >= 3
     w_end = np.stack([after[f"w_hz_{i}"][-1] for i in range(1, 7)])
-    assert np.abs(w_end).max() < 1.0
+    assert np.abs(w_end).max() < SPEED_MIN_HZ
     assert after["p_W_R_z"][-1] < tr["p_W_R_z"][0] + 0.05
 
 
@@ -76,7 +78,7 @@ def test_arm_fault_aborts_and_lands(tmp_path):
     f = fly(tmp_path, faults=[fault("servos", index=1)])
     t = f.event_time("failsafe: arm fault")
     assert phase_at(f, t - 0.05) == "scan"
-    assert t - T_FAULT_S <= 0.5
+    assert 0.3 <= t - T_FAULT_S <= 0.45
     assert_safe_landing(f, "arm fault", t)
 
 
@@ -90,9 +92,11 @@ def test_tk3_link_lost_aborts_and_lands(tmp_path):
 
 
 def test_contact_lost_reapproaches_once_then_aborts(tmp_path):
-    # The true pipe is 8 mm farther than surveyed and its axis turned by 0.1 rad: along the
-    # pass the surface recedes beyond the planned 1 cm push.
-    f = fly(tmp_path, scenario={"pipe": {"center_W_m": [1.808, 0.0, 1.2], "axis_yaw_rad": 1.67}})
+    # The true pipe is 8 mm farther than surveyed and its axis turned by -0.1 rad, away from
+    # the robot along the pass (+x_P): 1 cm further along the pass the surface has receded
+    # beyond the planned 1 cm push. (Turned the other way, towards the robot, the compliant
+    # holder and the dead-zone integral keep the contact: the pass ends in contact.)
+    f = fly(tmp_path, scenario={"pipe": {"center_W_m": [1.808, 0.0, 1.2], "axis_yaw_rad": 1.4708}})
     t_re = f.event_time("re-approach 1/1")
     assert phase_at(f, t_re - 0.05) == "scan"
     reason = f.metrics["outcome"].removeprefix("aborted: ")
@@ -101,15 +105,19 @@ def test_contact_lost_reapproaches_once_then_aborts(tmp_path):
 
 
 def test_battery_low_lands(tmp_path):
-    # A threshold above what the pack gives under the hover load: the failsafe trips in the
-    # air as a low pack would, after its 2 s of persistence.
-    f = fly(tmp_path, stack={"mission": {"failsafe": {"battery_low_v": 16.0}}})
+    # The simulated 4S pack gives 16.4 V at rest and ~16.15 V under the hover load: with the
+    # threshold at 16.3 V the preflight check passes on the ground and the failsafe trips in
+    # the air, as a low pack would, after its 2 s of persistence.
+    f = fly(tmp_path, stack={"mission": {"failsafe": {"battery_low_v": 16.3}}})
     assert f.metrics["outcome"] == "aborted: battery low", f.metrics
     t = f.event_time("failsafe: battery low")
+    assert phase_at(f, t - 0.05) not in ("waiting", "preflight")  # flying
     after = f.truth_after(t)
+    assert after["p_W_R_z"].max() > f.truth["p_W_R_z"][0] + 0.1  # it was in the air
     assert f.truth["clearance_m"].min() > MIN_CLEARANCE_M
     assert after["feet_on_ground"][-1] >= 3
-    assert np.abs(np.stack([after[f"w_hz_{i}"][-1] for i in range(1, 7)])).max() < 1.0
+    assert np.abs(np.stack([after[f"w_hz_{i}"][-1] for i in range(1, 7)])).max() < SPEED_MIN_HZ
+    assert np.min(after["v_W_R_z"]) > -0.6  # came down under control, not by a fall
 
 
 def _free_udp_port() -> int:
