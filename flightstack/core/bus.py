@@ -152,10 +152,11 @@ class Queue(Generic[M]):
         return self._topic.name
 
     def _push(self, msg: Message) -> None:
-        if len(self._items) >= self.depth:
-            self._items.popleft()
+        items = self._items
+        if len(items) >= self.depth:
+            items.popleft()
             self._topic.dropped += 1
-        self._items.append(msg)
+        items.append(msg)
 
     def pop(self) -> M | None:
         try:
@@ -166,9 +167,11 @@ class Queue(Generic[M]):
         return msg  # type: ignore[return-value]
 
     def drain(self) -> list[M]:
-        out = []
-        while self._items:
-            out.append(self._items.popleft())
+        items = self._items
+        if not items:
+            return []
+        out = list(items)
+        items.clear()
         self._topic.received += len(out)
         return out  # type: ignore[return-value]
 

@@ -70,6 +70,8 @@ class Tk3Link:
         self._desired_hz = [0.0] * n
         self._last_command_s = -math.inf
         self.unknown_motor_ids = 0
+        self._w_key: tuple[float, ...] = ()  # (scale, desired...) of the last w frame
+        self._w_frame = b""
 
     # --- connection ---------------------------------------------------------------------------
 
@@ -185,8 +187,14 @@ class Tk3Link:
         for f in out.frames:
             self.port.write(f)
         if out.send_velocity:
-            scale = out.scale
-            self.port.write(tk3.encode_velocity([scale * v for v in self._desired_hz]))
+            # the controller runs at half the link's rate and the scale is constant but for
+            # the ramps: most ticks send the frame of the tick before
+            key = (out.scale, *self._desired_hz)
+            if key != self._w_key:
+                scale = out.scale
+                self._w_key = key
+                self._w_frame = tk3.encode_velocity([scale * v for v in self._desired_hz])
+            self.port.write(self._w_frame)
         return out
 
     def close(self) -> None:
