@@ -73,8 +73,10 @@ METRICS: tuple[tuple[str, str, str | None], ...] = (
 )
 _FORMAT = {k: f for k, f, _ in METRICS}
 
-# The end-effector PD "loses contact" below this contact ratio (the robustness acceptance).
-LOST_CONTACT_RATIO = 0.98
+# The end-effector PD "loses contact" when it breaks the paper's task requirements (section
+# II): an air gap above 1 mm anywhere in the scan, or the probe more than 10 deg off the normal.
+LOST_CONTACT_GAP_MM = 1.0
+LOST_PERPENDICULARITY_DEG = 10.0
 
 
 @dataclass(frozen=True)
@@ -82,7 +84,8 @@ class Criterion:
     """One acceptance line: ``key op threshold`` must hold in every run.
 
     ``op``: ``>=``, ``<=``; ``completed`` (outcome is "completed"); ``diverged`` (the mission
-    did not complete, or its contact ratio is below :data:`LOST_CONTACT_RATIO`)."""
+    did not complete, or it broke the task: a gap above :data:`LOST_CONTACT_GAP_MM` or a
+    perpendicularity error above :data:`LOST_PERPENDICULARITY_DEG`)."""
 
     key: str
     op: str
@@ -93,7 +96,10 @@ class Criterion:
         if self.op == "completed":
             return "outcome = completed"
         if self.op == "diverged":
-            return f"not completed, or contact_ratio < {LOST_CONTACT_RATIO:g}"
+            return (
+                f"not completed, or max_gap_mm > {LOST_CONTACT_GAP_MM:g}, or "
+                f"perpendicularity_max_deg > {LOST_PERPENDICULARITY_DEG:g}"
+            )
         return f"{self.key} {'≥' if self.op == '>=' else '≤'} {self.threshold:g}"
 
     def holds(self, metrics: dict[str, Any] | None) -> bool:
@@ -103,10 +109,12 @@ class Criterion:
         if self.op == "completed":
             return metrics.get("outcome") == "completed"
         if self.op == "diverged":
-            ratio = metrics.get("contact_ratio")
             if metrics.get("outcome") not in (None, "completed"):
                 return True
-            return ratio is not None and ratio < LOST_CONTACT_RATIO
+            gap, perp = metrics.get("max_gap_mm"), metrics.get("perpendicularity_max_deg")
+            return (_is_number(gap) and gap > LOST_CONTACT_GAP_MM) or (
+                _is_number(perp) and perp > LOST_PERPENDICULARITY_DEG
+            )
         v = metrics.get(self.key)
         if not _is_number(v):
             return False
@@ -133,7 +141,22 @@ ROBUST_CRITERIA = (
 )
 EE_PD_CRITERIA = (Criterion("outcome", "diverged"),)
 # what the displaced PD (the nominal runs) must show in the comparison
-DISPLACED_CRITERIA = (COMPLETED, Criterion("contact_ratio", ">=", 0.995))
+DISPLACED_CRITERIA = (
+    COMPLETED,
+    Criterion("contact_ratio", ">=", 0.995),
+    Criterion("max_gap_mm", "<=", LOST_CONTACT_GAP_MM),
+    Criterion("perpendicularity_max_deg", "<=", LOST_PERPENDICULARITY_DEG),
+)
+
+
+# Both halves of the controller comparison fly with a ~20 rad/s roll/pitch attitude loop
+# (K_R^P = J w^2 with J = 0.17 kg m^2 arm forward, K_R^D for zeta ~0.8: the gains of
+# tests/sitl/test_closed_loop.py's comparison), the arm's elastic modes then within reach of
+# the loop; with the shipped ~6 rad/s both controllers keep the contact (docs/mission.md).
+STIFF_ATTITUDE = (
+    ("control.attitude.kp_nm_per_rad", [68.0, 68.0, 2.0]),
+    ("control.attitude.kd_nm_s_per_rad", [5.4, 5.4, 0.8]),
+)
 
 
 @dataclass(frozen=True)
@@ -192,6 +215,13 @@ EXPERIMENTS: dict[str, Experiment] = {
             ),
         ),
         Experiment(
+            "comparison_displaced",
+            "nominal",
+            DISPLACED_CRITERIA,
+            ("The displaced PD (derivative on the vehicle velocity error) is stable.",),
+            stack_variant=STIFF_ATTITUDE,
+        ),
+        Experiment(
             "controller_comparison",
             "nominal",
             EE_PD_CRITERIA,
@@ -202,8 +232,11 @@ EXPERIMENTS: dict[str, Experiment] = {
                 "For a 1-DoF elastic joint, full end-effector feedback is unstable whatever "
                 "the gains; mixed feedback is stable if the P gain is below the stiffness.",
             ),
-            stack_variant=(("control.position.derivative_feedback", "end_effector"),),
-            needs=("nominal",),
+            stack_variant=(
+                *STIFF_ATTITUDE,
+                ("control.position.derivative_feedback", "end_effector"),
+            ),
+            needs=("comparison_displaced",),
         ),
     )
 }
@@ -285,8 +318,9 @@ def _shown(r: RunRecord, c: Criterion) -> str:
     if c.op in ("completed", "diverged"):
         v = r.metrics.get("outcome")
         if c.op == "diverged":
-            ratio = _fmt("contact_ratio", r.metrics.get("contact_ratio"))
-            return f"{r.label}: {v}, contact_ratio {ratio}"
+            gap = _fmt("max_gap_mm", r.metrics.get("max_gap_mm"))
+            perp = _fmt("perpendicularity_max_deg", r.metrics.get("perpendicularity_max_deg"))
+            return f"{r.label}: {v}, max_gap_mm {gap}, perpendicularity_max_deg {perp}"
         return f"{r.label}: {v}"
     return f"{r.label}: {_fmt(c.key, r.metrics.get(c.key))}"
 
@@ -309,7 +343,8 @@ def experiment_verdicts(exp: Experiment, results: dict[str, list[RunRecord]]) ->
     runs = results.get(exp.name, [])
     verdicts = evaluate(exp.criteria, runs, "end-effector PD" if exp.needs else "")
     if exp.name == "controller_comparison":
-        verdicts += evaluate(DISPLACED_CRITERIA, results.get("nominal", []), "displaced PD")
+        twins = results.get(exp.needs[0], [])
+        verdicts += evaluate(DISPLACED_CRITERIA, twins, "displaced PD")
     return verdicts
 
 
@@ -365,7 +400,7 @@ def _criteria_for(key: str, criteria: Sequence[Criterion]) -> list[Criterion]:
 def _metric_table(exp: Experiment, results: dict[str, list[RunRecord]]) -> list[str]:
     runs = results.get(exp.name, [])
     if exp.name == "controller_comparison":
-        twins = results.get("nominal", [])
+        twins = results.get(exp.needs[0], [])
         a, b = aggregate(twins), aggregate(runs)
         lines = [
             "| metric | displaced PD mean | displaced PD worst | end-effector PD mean "
@@ -547,7 +582,7 @@ def write_stack_variant(base: Path, changes: Sequence[tuple[str, Any]], out: Pat
     edited = text
     for dotted, value in changes:
         leaf = dotted.rsplit(".", 1)[-1]
-        pattern = re.compile(rf"^(\s*{re.escape(leaf)}:\s*)(\S+)", re.M)
+        pattern = re.compile(rf"^(\s*{re.escape(leaf)}:\s*)(\[[^\]\n]*\]|\S+)", re.M)
         if len(pattern.findall(edited)) != 1:
             edited = None
             break
@@ -690,7 +725,7 @@ def plan_jobs(
             # The same plan as the displaced PD's: the planner's control-aware check simulates
             # the configured controller, and with the end-effector PD it refuses to plan.
             changes = (*exp.stack_variant, ("mission.plan_file", str(out / PLAN_FILE)))
-            config = write_stack_variant(stack, changes, out / "stack_ee_pd.yaml")
+            config = write_stack_variant(stack, changes, out / f"stack_{n}.yaml")
         base = scenario_seed(exp.scenario, scenarios_dir)
         for i in range(seeds):
             seed = base + i

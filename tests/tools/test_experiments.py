@@ -130,36 +130,45 @@ def test_a_crashed_run_fails_everything_and_no_runs_is_no_pass():
 
 def test_controller_comparison_needs_divergence_and_a_stable_displaced_twin():
     exp = ex.EXPERIMENTS["controller_comparison"]
-    nominal = [rec("nominal", 1, good()), rec("nominal", 2, good())]
+    nominal = [rec("comparison_displaced", 1, good()), rec("comparison_displaced", 2, good())]
     diverged = [
         rec("controller_comparison", 1, good(outcome="aborted: estimator unhealthy")),
-        rec("controller_comparison", 2, good(contact_ratio=0.6)),  # completed, contact lost
+        rec("controller_comparison", 2, good(max_gap_mm=8.5)),  # completed, contact lost
+        rec("controller_comparison", 3, good(perpendicularity_max_deg=23.5)),  # off the normal
     ]
-    vs = ex.experiment_verdicts(exp, {"nominal": nominal, "controller_comparison": diverged})
+    vs = ex.experiment_verdicts(
+        exp, {"comparison_displaced": nominal, "controller_comparison": diverged}
+    )
     assert all(v.passed for v in vs)
     assert {v.scope for v in vs} == {"end-effector PD", "displaced PD"}
 
     # the EE-PD kept contact in one seed: the comparison fails on that seed
     kept = [diverged[0], rec("controller_comparison", 2, good())]
-    vs = ex.experiment_verdicts(exp, {"nominal": nominal, "controller_comparison": kept})
+    vs = ex.experiment_verdicts(
+        exp, {"comparison_displaced": nominal, "controller_comparison": kept}
+    )
     bad = [v for v in vs if not v.passed]
     assert len(bad) == 1 and bad[0].scope == "end-effector PD"
-    assert bad[0].failing == ["seed 2: completed, contact_ratio 0.9990"]
+    assert bad[0].failing == ["seed 2: completed, max_gap_mm 0.80, perpendicularity_max_deg 6.00"]
 
     # the displaced PD lost contact: fails too, on the displaced side
-    worse = [nominal[0], rec("nominal", 2, good(contact_ratio=0.9))]
-    vs = ex.experiment_verdicts(exp, {"nominal": worse, "controller_comparison": diverged})
+    worse = [nominal[0], rec("comparison_displaced", 2, good(contact_ratio=0.9))]
+    vs = ex.experiment_verdicts(
+        exp, {"comparison_displaced": worse, "controller_comparison": diverged}
+    )
     assert [v.scope for v in vs if not v.passed] == ["displaced PD"]
 
     # an EE-PD run that crashed shows nothing: not counted as a divergence
     crashed = [diverged[0], rec("controller_comparison", 2, None, exit_code=-11)]
-    vs = ex.experiment_verdicts(exp, {"nominal": nominal, "controller_comparison": crashed})
+    vs = ex.experiment_verdicts(
+        exp, {"comparison_displaced": nominal, "controller_comparison": crashed}
+    )
     assert not all(v.passed for v in vs)
 
 
 def test_comparison_report_pairs_the_seeds():
     results = {
-        "nominal": [rec("nominal", 5, good(sim_time_s=161.0))],
+        "comparison_displaced": [rec("comparison_displaced", 5, good(sim_time_s=161.0))],
         "controller_comparison": [
             rec("controller_comparison", 5, good(outcome="aborted: contact lost",
                                                  contact_ratio=0.41, sim_time_s=48.5)),
@@ -175,7 +184,7 @@ def test_comparison_report_pairs_the_seeds():
 def test_selection_order_and_dependencies():
     assert ex.select(None) == list(ex.EXPERIMENTS)
     assert ex.select("wind_6mps,nominal") == ["nominal", "wind_6mps"]
-    assert ex.select("controller_comparison") == ["nominal", "controller_comparison"]
+    assert ex.select("controller_comparison") == ["comparison_displaced", "controller_comparison"]
     with pytest.raises(ValueError, match="unknown"):
         ex.select("nominal,typo")
 
@@ -213,6 +222,7 @@ def test_markdown_report_tables_verdicts_claims_and_missing_runs():
 def test_all_passed_when_every_criterion_holds():
     results = {
         "nominal": [rec("nominal", 1, good())],
+        "comparison_displaced": [rec("comparison_displaced", 1, good())],
         "controller_comparison": [rec("controller_comparison", 1, good(outcome="aborted: x"))],
     }
     assert ex.all_passed(results)
@@ -247,14 +257,14 @@ def test_seeds_come_from_the_scenario_files():
         assert ex.scenario_seed(name, scen) == base
     jobs, results = ex.plan_jobs(
         ["nominal", "controller_comparison"], 2, Path("out"), ROOT / "config/stack.yaml", None, scen
-    )  # writes out/stack_ee_pd.yaml: run from a temporary folder
+    )  # writes out/stack_controller_comparison.yaml: run from a temporary folder
     assert [r.seed for r in results["nominal"]] == [base, base + 1]
     assert [r.seed for r in results["controller_comparison"]] == [base, base + 1]
     assert [j.record.experiment for j in jobs] == ["nominal", "controller_comparison"] * 2
     cmd = jobs[1].cmd
     assert cmd[cmd.index("--seed") + 1] == str(base)
     assert cmd[cmd.index("--out") + 1] == str(Path("out/controller_comparison") / str(base))
-    assert cmd[cmd.index("--config") + 1] == str(Path("out/stack_ee_pd.yaml"))
+    assert cmd[cmd.index("--config") + 1] == str(Path("out/stack_controller_comparison.yaml"))
     assert "--config" in jobs[0].cmd and cmd[cmd.index("sitl") - 1] == "flightstack.cli"
 
 
