@@ -10,8 +10,8 @@ from mission_harness import fly
 
 pytestmark = pytest.mark.slow
 
-PHASES = [
-    "waiting", "preflight", "takeoff", "transfer", "approach", "contact", "scan", "detach",
+PHASES = [  # (waiting lasts no cycle: the mission starts by itself in SITL)
+    "preflight", "takeoff", "transfer", "approach", "contact", "scan", "detach",
     "departure", "landing", "completed",
 ]  # fmt: skip
 
