@@ -316,14 +316,14 @@ logging:
   # Topics with several publishers (health, events) must take every message.
   default_rate_hz: 100
   topics:
-    imu: 1000                 # every IMU sample
-    motors/state: 1000
-    motors/cmd: 1000
+    imu: 1000                 # every IMU sample (the raw input: a log can be replayed)
+    motors/state: 1000        # every message (the tk3 M stream is 100 Hz)
+    motors/cmd: 250
     motors/control: 1000
-    state: 1000
-    ee: 1000
-    ref: 500
-    wrench: 500
+    state: 250                # the 1 kHz estimates and commands at 250 Hz: a ~150 MB log per
+    ee: 250                   # inspection becomes ~60 MB, and the logger's share of the stack's
+    ref: 100                  # CPU shrinks with it; the planner's knots are 100 Hz, the truth
+    wrench: 100               # 100 Hz, the weld map needs the tip every 50 ms
     mocap/*: 1000             # every MoCap frame (30-100 Hz), with its capture time
     arm/*: 1000
     ec/*: 1000                # every EC sample and feature
