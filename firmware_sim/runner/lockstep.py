@@ -30,23 +30,12 @@ until ``I`` frames flow again. Such stretches are not reproducible byte for byte
 
 from __future__ import annotations
 
-import contextlib
-import os
 import time
 
 from .session import Session
 
 _RESYNC_S = 0.05  # a silent stretch that fell this far behind the wall clock restarts its pace
 FINAL_ACK_TIMEOUT_S = 1.0
-
-
-def _no_wakeup_preemption() -> None:
-    """Run as a batch process (Linux ``SCHED_BATCH``): when the host's ``w`` wakes the
-    simulator, it does not preempt the host on the host's core (which would stall the host in
-    the middle of its tick while the plant steps), it takes the other core or waits for the
-    host to block. Same share of the CPU otherwise; nothing to do where it is not supported."""
-    with contextlib.suppress(AttributeError, OSError):
-        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
 
 
 class LockstepLoop:
@@ -67,7 +56,6 @@ class LockstepLoop:
 
     def run(self) -> None:
         s = self.s
-        _no_wakeup_preemption()
         while s.stop_reason is None:
             if (
                 self.owed == 0

@@ -58,3 +58,19 @@ def test_same_seed_same_bytes_on_every_link(start_sim, tmp_path) -> None:
     assert a == b  # byte for byte, every link, both directions
     assert a["tk3.tx"] != c["tk3.tx"] and a["mocap.tx"] != c["mocap.tx"]  # the seed matters
     assert a["tk3.rx"] == c["tk3.rx"]  # the host did the same
+
+
+def test_serial_lockstep_is_reproducible_and_differs_by_the_one_tick_delay(start_sim, tmp_path):
+    """``--actuation-delay-ticks 0`` (serial): reproducible too; the host's commands then take
+    effect one step earlier than in the default pipelined loop, so once the propellers are
+    commanded the plant's streams differ, while the host's own bytes are the same."""
+    runs = []
+    for i, delay in enumerate((0, 0, 1)):
+        rec = tmp_path / f"rec{i}"
+        _fly(start_sim("--scenario", "nominal", "--seed", "7", "--record", str(rec),
+                       "--actuation-delay-ticks", str(delay)))  # fmt: skip
+        runs.append(_records(rec))
+    serial, serial_again, pipelined = runs
+    assert serial == serial_again
+    assert serial["tk3.rx"] == pipelined["tk3.rx"]
+    assert serial["tk3.tx"] != pipelined["tk3.tx"]

@@ -148,20 +148,24 @@ def test_realtime_mode_runs_on_the_wall_clock(start_sim) -> None:
     host.close()
 
 
-def test_hil_serial_device_instead_of_a_pty(start_sim) -> None:
+@pytest.mark.parametrize("delay", [1, 0])
+def test_hil_serial_device_instead_of_a_pty(start_sim, delay) -> None:
     """``--tk3-device``: the board is served on a given serial device (here one end of a pty
-    pair standing for a null-modem cable; the host holds the other end)."""
+    pair standing for a null-modem cable; the host holds the other end). With the pipelined
+    lockstep (delay 1) the plant is one step ahead of the host's acknowledgements, with the
+    serial one (0) it is not."""
     master, slave = os.openpty()
     tty.setraw(master)
     device = os.ttyname(slave)
     os.close(slave)
-    sim = start_sim("--scenario", "nominal", "--tk3-device", device)
+    args = ("--scenario", "nominal", "--tk3-device", device, "--actuation-delay-ticks")
+    sim = start_sim(*args, str(delay))
     assert sim.ready["tk3"] == device and sim.ready["serial"]["tk3"] == "device"
     assert not os.path.lexists(sim.link_dir / "tk3") and sim.ready["serial"]["arm"] == "pty"
     os.write(master, period(b"i", 1000))
     buf, n = b"", 0
-    # the 51st I frame: the 50th acknowledgement was handled, 51 ticks sent, and the plant
-    # stepped once more while waiting for the 51st (the pipelined lockstep's step ahead)
+    # the 51st I frame: the 50th acknowledgement was handled, 51 ticks sent, and (delay 1)
+    # the plant stepped once more while waiting for the 51st: the step computed ahead
     while n < 51:
         r, _, _ = select.select([master], [], [], 5.0)
         assert r, "no IMU frame from the HIL port"
@@ -174,7 +178,7 @@ def test_hil_serial_device_instead_of_a_pty(start_sim) -> None:
                     os.write(master, W_ZERO)
     sim.proc.send_signal(signal.SIGTERM)
     assert sim.wait(10) == 0
-    assert "acks 50," in sim.stderr() and "52 steps" in sim.stderr()
+    assert "acks 50," in sim.stderr() and f"{51 + delay} steps" in sim.stderr()
     os.close(master)
 
 
