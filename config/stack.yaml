@@ -82,6 +82,14 @@ control:
     # eps_I = 2 cm: the holder spring's stroke. A normal error below it is the planned push the
     # spring absorbs (the reference is ~1 cm inside the surface): no integration along z_I.
     epsilon_i_m: 0.02
+    # The push in contact, on top of the PID (not in the paper: flightstack/control/position.py).
+    # The P term on the 1 cm depth alone gives 0.08 N, below the holder's 0.5 N preload: the
+    # spring never works and a 1 N wind gust lifts the probe off (wind_6mps). 1.5 N would
+    # compress the spring by a third of its stroke, but the planner's control-aware check then
+    # predicts stick-slip transients at the pass corners and rejects the plan: off (0) until
+    # the corners are planned for it.
+    contact_force_n: 0.0
+    contact_force_ramp_s: 1.0               # ramped in over the 1 s of the planned push
     error_limit_m: [0.5, 0.5, 0.5]          # at most 4 N of P action per axis
     velocity_error_limit_m_s: [1.0, 1.0, 1.0]
     # |K_I sigma| bounds: lateral 6 N covers a 6 m/s wind (~3 N) or the 3.5 N spring end stop;

@@ -44,6 +44,13 @@ class PositionControlConfig:
         "comparison variant (e_E_dot = v_E^d - v_E), unstable on the elastic arm",
     )
     epsilon_i_m: float = _pos("m", 0.1, "dead zone: no integration along z_I while 0 < e_n < this")
+    contact_force_n: float = param(
+        "N",
+        0.0,
+        20.0,
+        "in contact: push this hard along z_I on top of the PID (0: the paper's law)",
+    )
+    contact_force_ramp_s: float = _pos("s", 10.0, "the push ramps in over this once in contact")
     error_limit_m: Vec = _pos("m", 5.0, "per-axis clamp of e_E before the gains", 3)
     velocity_error_limit_m_s: Vec = _pos("m/s", 10.0, "per-axis clamp of the velocity error", 3)
     integral_limit_n: Vec = _nonneg("N", 50.0, "largest |K_P^I sigma| per axis (anti-windup)", 3)

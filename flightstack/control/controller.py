@@ -86,6 +86,7 @@ class VehicleController:
     def reset(self) -> None:
         self.attitude.state.reset()
         self.position.state.reset()
+        self.position.contact_s = 0.0
         self.saturated = False
 
     def step(
@@ -105,8 +106,9 @@ class VehicleController:
             R_W_R, omega_R, ref.R_W_R, ref.omega_R, ref.domega_R, terms.g2_R(R_W_R), terms.M22_R
         )
         v_W_E_des = self.nominal_ee_velocity(ref) if self.position.use_ee_derivative else None
+        z_W_I = ref.R_W_I[:, 2] if ref.in_contact else None
         f_R = self.position.force(
-            R_W_R, ref.p_W_E, p_W_E, ref.v_W_R, v_W_R, ref.a_W_R, v_W_E_des, v_W_E
+            R_W_R, ref.p_W_E, p_W_E, ref.v_W_R, v_W_R, ref.a_W_R, v_W_E_des, v_W_E, z_W_I
         )
         if self.params.rigid_body_feedforward:
             f_R, tau_R = self._add_rigid_body_ff(f_R, tau_R, R_W_R, ref, terms)

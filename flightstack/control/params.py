@@ -41,6 +41,8 @@ class PositionParams:
     sigma_max_m_s: np.ndarray  # (3,) per-axis bound of the integral state sigma
     epsilon_i_m: float  # dead-zone threshold along z_I
     derivative: str  # "vehicle" (displaced PD, the paper) or "end_effector" (comparison)
+    contact_force_n: float = 0.0  # push along z_I in contact, on top of the PID
+    contact_force_ramp_s: float = 1.0  # ... ramped in over this
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,6 +89,8 @@ def control_params(cfg: Any) -> ControlParams:
             sigma_max_m_s=_state_bound(p.integral_limit_n, ki_p),
             epsilon_i_m=float(p.epsilon_i_m),
             derivative=str(p.derivative_feedback),
+            contact_force_n=float(p.contact_force_n),
+            contact_force_ramp_s=float(p.contact_force_ramp_s),
         ),
         attitude=AttitudeParams(
             kp_nm_per_rad=_ro(a.kp_nm_per_rad),

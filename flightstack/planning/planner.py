@@ -189,11 +189,17 @@ class Planner:
 
     def expected_force(self, depth: np.ndarray, n_in: np.ndarray) -> np.ndarray:
         """The steady push of the displaced PID: ``K_P`` along the normal on the depth error
-        (the dead zone stops the normal integral), against the preloaded spring."""
-        kp = np.asarray(self.params.position.kp_n_per_m)
+        (the dead zone stops the normal integral) plus the controller's contact force
+        feed-forward (ramped in over the planned depth, as the controller ramps it over the
+        push), against the preloaded spring."""
+        pos = self.params.position
+        kp = np.asarray(pos.kp_n_per_m)
         k_n = (n_in * n_in) @ kp
         m = self.model
-        push = k_n * np.maximum(depth, 0.0)
+        # the feed-forward ramps in over the push (the controller's ramp at the push's speed)
+        x = np.clip(depth / self.depth, 0.0, 1.0) if self.depth > 0.0 else (depth > 0.0) * 1.0
+        ramp = x * x * (3.0 - 2.0 * x)  # smoothstep, as the controller's
+        push = np.where(depth > 0.0, k_n * depth + pos.contact_force_n * ramp, 0.0)
         c = np.maximum(push - m.spring_preload_n, 0.0) / (k_n + m.spring_stiffness_n_per_m)
         return np.where(
             push > m.spring_preload_n, m.spring_preload_n + m.spring_stiffness_n_per_m * c, push

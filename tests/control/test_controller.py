@@ -122,3 +122,29 @@ def test_inertial_output_keeps_the_attitude_closed_loop(model, params):
     # without a velocity estimate: the emergency descent's force
     f = ctl.inertial(np.eye(3), Z3, None, ref, Q_ARM, 0.05).wrench[2]
     assert f == pytest.approx(ctl.g1_W[2] - ctl.mass_kg * params.emergency_descent_m_s2)
+
+
+def test_the_contact_push_ramps_in_along_the_normal_and_is_off_by_default(model, params):
+    """``control.position.contact_force_n``: along z_I in contact, smoothstep over the ramp,
+    nothing out of contact; 0 (the paper's law) as shipped."""
+    assert params.position.contact_force_n == 0.0
+    p = replace(params, position=replace(params.position, contact_force_n=1.5,
+                                         contact_force_ramp_s=1.0))  # fmt: skip
+    ctl = VehicleController(model, p)
+    p_E = _tip(model)
+    z_in = np.array([1.0, 0.0, 0.0])  # the normal into the surface along +x
+    R_W_I = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # z_I = +x_W
+    assert R_W_I[:, 2] == pytest.approx(z_in)
+    free = _ref(model, p_E)
+    touch = replace(free, in_contact=True, R_W_I=R_W_I)
+    f_free = _step(ctl, model, free, p_E).wrench[0]
+    pushes = []  # (each step also advances the integral and the time in contact by 2 ms)
+    for _ in range(600):  # 1.2 s in contact
+        pushes.append(_step(ctl, model, touch, p_E).wrench[0] - f_free)
+    assert pushes[0] == pytest.approx(0.0, abs=1e-9)
+    assert pushes[250] == pytest.approx(1.5 * 0.5, rel=0.02)  # at 0.5 s: smoothstep(0.5)
+    assert pushes[-1] == pytest.approx(1.5, rel=1e-6)
+    assert np.all(np.diff(pushes) >= -1e-12)
+    out = _step(ctl, model, free, p_E).wrench[0] - f_free  # out of contact: gone, ramp restarts
+    assert out == pytest.approx(0.0, abs=1e-6)
+    assert ctl.position.contact_s == 0.0
