@@ -4,9 +4,10 @@ The measurement is the pose of the MoCap body (origin ``o_R`` in R, axes those o
 ``p_M = p + R(q) o_R``, ``q_M = q``. It is expressed in a chart around the prediction of the
 central sigma point: position relative to ``p_hat + R(q_hat) o_R``, attitude as the rotation
 vector ``log(q_hat^-1 * q_M)`` (so the attitude part of every sigma point's prediction is
-exactly its own ``dtheta``). Predicted mean and innovation covariance come from filterpy's
-``unscented_transform``; with ``o_R = 0`` the model is linear in the error state and the
-update is the Kalman update exactly.
+exactly its own ``dtheta``). Predicted mean and innovation covariance are filterpy's
+``unscented_transform`` (the same sums, computed without its diagonal weight matrix); with
+``o_R = 0`` the model is linear in the error state and the update is the Kalman update
+exactly.
 
 The function computes the correction without applying it: the caller applies it to the
 current state, or to a past one and carries it to now (:mod:`.vehicle`).
@@ -17,7 +18,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import unscented_transform
 from scipy.linalg import lapack
 
 from ..model.so3 import hat
@@ -81,9 +81,13 @@ class PoseUpdater:
             self._qb.rot(self._qb.exp(chi[:, L.E_TH], self._q), self._rot)
             lever = self._rot @ self.o_R - self.o_R
             Z[:, 0:3] += lever @ R_W_R.T
-        z_bar, S = unscented_transform(Z, self.sigma.Wm, self.sigma.Wc, self.R_meas)
+        # filterpy's unscented_transform, without its (m, m) diagonal weight matrix
         Wc = self.sigma.Wc
-        P_xz = (chi.T * Wc) @ (Z - z_bar)
+        z_bar = self.sigma.Wm @ Z
+        Y = Z - z_bar
+        YW = Y * Wc[:, None]
+        S = Y.T @ YW + self.R_meas
+        P_xz = chi.T @ YW
         z = np.empty(6)
         z[0:3] = p_W_M - (x[L.X_P] + R_W_R @ self.o_R)
         log_into(conj_mul_into(x[L.X_Q], q_W_M, self._dq), z[3:6])
