@@ -82,6 +82,26 @@ def test_arm_fault_aborts_and_lands(tmp_path):
     assert_safe_landing(f, "arm fault", t)
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="the UKF re-initialises from a garbage MoCap pose after 20 rejections and is then "
+    "'healthy' on it: the retreat is flown on a wrong position and a propeller strikes the pipe "
+    "(a re-initialisation needs a consistency check against the inertial prediction)",
+)
+def test_estimator_unhealthy_aborts_and_lands(tmp_path):
+    # The vehicle's MoCap body turns to noise (1000x its 0.3 mm: ~0.3 m per axis) while it
+    # keeps reporting it as tracked: the poses are gated out until the filter re-initialises
+    # from one, and a re-initialised filter is not healthy until it has converged. (A 1 s
+    # frozen IMU is not enough: the filter re-initialises and is healthy again within 30 ms,
+    # under the 0.1 s the failsafe waits, and the scan goes on.)
+    bad_pose = dict(fault("mocap", kind="noisy", index=0), magnitude=1000.0)
+    f = fly(tmp_path, faults=[bad_pose])
+    t = f.event_time("failsafe: estimator unhealthy")
+    assert phase_at(f, t - 0.05) == "scan"
+    assert t - T_FAULT_S <= 1.5
+    assert_safe_landing(f, "estimator unhealthy", t)
+
+
 def test_tk3_link_lost_aborts_and_lands(tmp_path):
     # 0.2 s without IMU frames: the board keeps its last command (its own timeout is 0.5 s);
     # the stack sees the hole in the board's sequence numbers when the link comes back.
