@@ -135,8 +135,13 @@ class DynamixelArm:
             self._sync_write.addParam(servo_id, bytes(4))
             self._sync_read.addParam(servo_id)
 
+    PING_ATTEMPTS = 3  # a ping lost at start-up (a servo still booting, a loaded host) is retried
+
     def _check_model(self, servo_id: int, expected: int) -> None:
-        model, result, _ = self._packet.ping(self._port, servo_id)
+        for _ in range(self.PING_ATTEMPTS):
+            model, result, _ = self._packet.ping(self._port, servo_id)
+            if result == dxl.COMM_SUCCESS:
+                break
         if result != dxl.COMM_SUCCESS:
             raise ArmNotResponding(
                 f"servo {servo_id} on {self.config.path}: {self._packet.getTxRxResult(result)}"
