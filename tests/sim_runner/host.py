@@ -8,6 +8,7 @@ import binascii
 import contextlib
 import json
 import os
+import select
 import socket
 import struct
 import subprocess
@@ -318,7 +319,13 @@ class Arm:
         r = self.dxl.GroupSyncRead(self.port, self.packet, 132, 4)
         for sid in (1, 2):
             r.addParam(sid)
-        assert r.txRxPacket() == self.dxl.COMM_SUCCESS
+        # as the stack's driver does (flightstack/drivers/arm_dynamixel.py): send, sleep in
+        # select() until the answer starts, then let the SDK read it. txRxPacket would spin on
+        # the port meanwhile and, on a loaded 2-core machine, starve the simulator it waits for.
+        assert r.txPacket() == self.dxl.COMM_SUCCESS
+        timeout_s = self.port.packet_timeout / 1000.0  # the SDK's own, set by txPacket
+        select.select([self.port.ser.fileno()], [], [], timeout_s)
+        assert r.rxPacket() == self.dxl.COMM_SUCCESS
         out = []
         for sid in (1, 2):
             v = r.getData(sid, 132, 4)
