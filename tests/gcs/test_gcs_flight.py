@@ -69,7 +69,8 @@ def test_what_is_forwarded_is_never_refused_by_the_sequence_for_its_phase():
     params = SequenceParams(
         f.auto_takeoff, f.ready_time_s, f.hover_height_m, f.hover_time_s,
         f.motor_start_timeout_s, f.motor_stop_timeout_s, f.landed_speed_m_s,
-        f.landed_time_s, f.start_tolerance_m, f.start_tolerance_rad, 3.0, 0.01,
+        f.landed_time_s, f.landed_timeout_s, f.start_tolerance_m, f.start_tolerance_rad,
+        3.0, 0.01,
     )  # fmt: skip
     z3 = np.zeros(3)
     not_ready = FlightInputs(
