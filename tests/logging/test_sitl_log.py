@@ -60,6 +60,9 @@ def run_config(ready: dict, out: Path, mocap_port: int) -> Path:
     links["arm"]["latency_timer_ms"] = 16.0
     data["bus"]["listen"] = [f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"]
     data["logging"]["directory"] = str(out)
+    # every estimate (the shipped config logs them at 250 Hz): the clock test matches each
+    # truth stamp with the estimate of the same tick
+    data["logging"]["topics"]["state"] = 1000
     data["gcs"]["link"]["bind_port"] = 0
     data["gcs"]["link"]["remote_port"] = 0
     data["flight"]["auto_takeoff"] = True
