@@ -18,17 +18,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from ..core.validate import from_mapping, load_section, param
+from ..core.validate import from_mapping, load_section, param, positive
 
 Vec = tuple[float, ...]
 
 
 def _nonneg(unit: str, hi: float, doc: str, n: int):
     return param(unit, 0.0, hi, doc, shape=(n,))
-
-
-def _pos(unit: str, hi: float, doc: str, n: int | None = None):
-    return param(unit, 0.0, hi, doc, shape=None if n is None else (n,), lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -43,16 +39,18 @@ class PositionControlConfig:
         doc="vehicle: the paper's displaced PD (e_pR_dot = v_R^n - v_R); end_effector: the "
         "comparison variant (e_E_dot = v_E^d - v_E), unstable on the elastic arm",
     )
-    epsilon_i_m: float = _pos("m", 0.1, "dead zone: no integration along z_I while 0 < e_n < this")
+    epsilon_i_m: float = positive(
+        "m", 0.1, "dead zone: no integration along z_I while 0 < e_n < this"
+    )
     contact_force_n: float = param(
         "N",
         0.0,
         20.0,
         "in contact: push this hard along z_I on top of the PID (0: the paper's law)",
     )
-    contact_force_ramp_s: float = _pos("s", 10.0, "the push ramps in over this once in contact")
-    error_limit_m: Vec = _pos("m", 5.0, "per-axis clamp of e_E before the gains", 3)
-    velocity_error_limit_m_s: Vec = _pos("m/s", 10.0, "per-axis clamp of the velocity error", 3)
+    contact_force_ramp_s: float = positive("s", 10.0, "the push ramps in over this once in contact")
+    error_limit_m: Vec = positive("m", 5.0, "per-axis clamp of e_E before the gains", 3)
+    velocity_error_limit_m_s: Vec = positive("m/s", 10.0, "per-axis clamp of the velocity error", 3)
     integral_limit_n: Vec = _nonneg("N", 50.0, "largest |K_P^I sigma| per axis (anti-windup)", 3)
 
 
@@ -63,7 +61,7 @@ class AttitudeControlConfig:
     kp_nm_per_rad: Vec = _nonneg("N m/rad", 100.0, "K_R^P on e_R", 3)
     kd_nm_s_per_rad: Vec = _nonneg("N m s/rad", 100.0, "K_R^D on the rate error", 3)
     ki_nm_per_rad_s: Vec = _nonneg("N m/(rad s)", 100.0, "K_R^I on the integral of e_R", 3)
-    rate_error_limit_rad_s: Vec = _pos("rad/s", 20.0, "per-axis clamp of the rate error", 3)
+    rate_error_limit_rad_s: Vec = positive("rad/s", 20.0, "per-axis clamp of the rate error", 3)
     integral_limit_nm: Vec = _nonneg("N m", 20.0, "largest |K_R^I int e_R| per axis", 3)
 
 
@@ -72,7 +70,7 @@ class ArmControlConfig:
     """Joint-space arm law (paper eq. 2) on the servo (motor) side."""
 
     kp_per_s: Vec = _nonneg("1/s", 50.0, "K_M^P on the motor position error e_M", 2)
-    error_limit_rad: Vec = _pos("rad", 3.2, "per-motor clamp of e_M before the gain", 2)
+    error_limit_rad: Vec = positive("rad", 3.2, "per-motor clamp of e_M before the gain", 2)
 
 
 @dataclass(frozen=True)
@@ -93,17 +91,17 @@ class FeedforwardConfig:
 
 @dataclass(frozen=True)
 class SafetyConfig:
-    stale_s: float = _pos("s", 5.0, "an input sampled longer ago than this is stale")
+    stale_s: float = positive("s", 5.0, "an input sampled longer ago than this is stale")
     emergency_descent_m_s2: float = param(
         "m/s^2", 0.0, 2.0, "open-loop descent acceleration when the state is stale or unhealthy"
     )
     inertial_sink_m_s: float = param(
         "m/s", 0.0, 1.0, "position lost, attitude kept: sink at least this fast (never climb)"
     )
-    inertial_velocity_std_max_m_s: float = _pos(
+    inertial_velocity_std_max_m_s: float = positive(
         "m/s", 5.0, "position lost: the velocity estimate is used while its 1-sigma is below this"
     )
-    inertial_attitude_std_max_rad: float = _pos(
+    inertial_attitude_std_max_rad: float = positive(
         "rad", 1.0, "... and the attitude estimate while its 1-sigma is below this"
     )
 
@@ -113,16 +111,16 @@ class ReferenceConfig:
     """Limits of the take-off, go-to and landing generators (straight lines, S-curves)."""
 
     sample_hz: float = param("Hz", 10.0, 1000.0, "sample rate of generated trajectories")
-    v_max_m_s: Vec = _pos("m/s", 5.0, "per-axis (W) speed limit", 3)
-    a_max_m_s2: Vec = _pos("m/s^2", 10.0, "per-axis (W) acceleration limit", 3)
-    j_max_m_s3: Vec = _pos("m/s^3", 100.0, "per-axis (W) jerk limit", 3)
-    omega_max_rad_s: float = _pos("rad/s", 5.0, "angular speed limit (norm)")
-    alpha_max_rad_s2: float = _pos("rad/s^2", 20.0, "angular acceleration limit (norm)")
-    jerk_ang_max_rad_s3: float = _pos("rad/s^3", 200.0, "angular jerk limit (norm)")
-    dq_max_rad_s: Vec = _pos("rad/s", 5.0, "joint speed limits", 2)
-    ddq_max_rad_s2: Vec = _pos("rad/s^2", 20.0, "joint acceleration limits", 2)
-    dddq_max_rad_s3: Vec = _pos("rad/s^3", 200.0, "joint jerk limits", 2)
-    landing_speed_m_s: float = _pos("m/s", 1.0, "vertical speed limit of the landing")
+    v_max_m_s: Vec = positive("m/s", 5.0, "per-axis (W) speed limit", 3)
+    a_max_m_s2: Vec = positive("m/s^2", 10.0, "per-axis (W) acceleration limit", 3)
+    j_max_m_s3: Vec = positive("m/s^3", 100.0, "per-axis (W) jerk limit", 3)
+    omega_max_rad_s: float = positive("rad/s", 5.0, "angular speed limit (norm)")
+    alpha_max_rad_s2: float = positive("rad/s^2", 20.0, "angular acceleration limit (norm)")
+    jerk_ang_max_rad_s3: float = positive("rad/s^3", 200.0, "angular jerk limit (norm)")
+    dq_max_rad_s: Vec = positive("rad/s", 5.0, "joint speed limits", 2)
+    ddq_max_rad_s2: Vec = positive("rad/s^2", 20.0, "joint acceleration limits", 2)
+    dddq_max_rad_s3: Vec = positive("rad/s^3", 200.0, "joint jerk limits", 2)
+    landing_speed_m_s: float = positive("m/s", 1.0, "vertical speed limit of the landing")
     touchdown_depth_m: float = param(
         "m", 0.0, 0.5, "landing target below the ground, so that the legs are pressed down"
     )

@@ -12,30 +12,29 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from ..core.validate import from_mapping, param, read_yaml
+from ..core.validate import from_mapping, param, positive, read_yaml
 
 Vec = tuple[float, ...]
 
 
-def _pos(unit: str, hi: float, doc: str):
-    """A strictly positive quantity."""
-    return param(unit, 0.0, hi, doc, lo_open=True)
-
-
 @dataclass(frozen=True)
 class ImuModelConfig:
-    gyro_noise_rad_s_sqrt_hz: float = _pos("rad/s/sqrt(Hz)", 0.1, "gyro white-noise density")
-    acc_noise_m_s2_sqrt_hz: float = _pos(
+    gyro_noise_rad_s_sqrt_hz: float = positive("rad/s/sqrt(Hz)", 0.1, "gyro white-noise density")
+    acc_noise_m_s2_sqrt_hz: float = positive(
         "m/s^2/sqrt(Hz)", 1.0, "accelerometer white-noise density (vibration included)"
     )
-    gyro_bias_walk_rad_s_sqrt_s: float = _pos("rad/s/sqrt(s)", 0.1, "gyro bias random walk")
-    acc_bias_walk_m_s2_sqrt_s: float = _pos("m/s^2/sqrt(s)", 1.0, "accel bias random walk")
-    gyro_bias_max_rad_s: float = _pos("rad/s", 1.0, "a larger gyro bias estimate is a fault")
-    acc_bias_max_m_s2: float = _pos("m/s^2", 5.0, "a larger accel bias estimate is a fault")
-    dt_min_s: float = _pos("s", 0.1, "shortest prediction step (IMU intervals clamped up to it)")
-    dt_max_s: float = _pos("s", 0.1, "longest prediction step: longer intervals are sub-stepped")
-    gap_s: float = _pos("s", 1.0, "an IMU sample interval above this raises IMU_GAP")
-    stale_s: float = _pos(
+    gyro_bias_walk_rad_s_sqrt_s: float = positive("rad/s/sqrt(s)", 0.1, "gyro bias random walk")
+    acc_bias_walk_m_s2_sqrt_s: float = positive("m/s^2/sqrt(s)", 1.0, "accel bias random walk")
+    gyro_bias_max_rad_s: float = positive("rad/s", 1.0, "a larger gyro bias estimate is a fault")
+    acc_bias_max_m_s2: float = positive("m/s^2", 5.0, "a larger accel bias estimate is a fault")
+    dt_min_s: float = positive(
+        "s", 0.1, "shortest prediction step (IMU intervals clamped up to it)"
+    )
+    dt_max_s: float = positive(
+        "s", 0.1, "longest prediction step: longer intervals are sub-stepped"
+    )
+    gap_s: float = positive("s", 1.0, "an IMU sample interval above this raises IMU_GAP")
+    stale_s: float = positive(
         "s", 10.0, "no IMU sample for this long: IMU_STALE at a tick, restart at the next sample"
     )
 
@@ -48,15 +47,15 @@ class ImuModelConfig:
 
 @dataclass(frozen=True)
 class MocapConfig:
-    position_std_m: float = _pos("m", 1.0, "vehicle MoCap position noise, per axis")
-    attitude_std_rad: float = _pos("rad", 1.0, "vehicle MoCap attitude noise, per axis")
+    position_std_m: float = positive("m", 1.0, "vehicle MoCap position noise, per axis")
+    attitude_std_rad: float = positive("rad", 1.0, "vehicle MoCap attitude noise, per axis")
     offset_R_m: Vec = param("m", -1.0, 1.0, "origin of the MoCap body othex in R", shape=(3,))
-    gate_chi2: float = _pos("-", 1000.0, "Mahalanobis^2 gate of the 6-D pose innovation")
+    gate_chi2: float = positive("-", 1000.0, "Mahalanobis^2 gate of the 6-D pose innovation")
     max_consecutive_rejects: int = param(
         "-", 1, 1000, "this many gated poses in a row re-initialise the filter from the next"
     )
-    stale_s: float = _pos("s", 10.0, "no fused vehicle MoCap for this long raises MOCAP_STALE")
-    history_s: float = _pos("s", 2.0, "IMU history kept for late poses; older ones are dropped")
+    stale_s: float = positive("s", 10.0, "no fused vehicle MoCap for this long raises MOCAP_STALE")
+    history_s: float = positive("s", 2.0, "IMU history kept for late poses; older ones are dropped")
     future_tolerance_s: float = param(
         "s", 0.0, 0.1, "capture times up to this far after the newest IMU sample are fused at it"
     )
@@ -77,46 +76,46 @@ class MocapConfig:
 class SigmaPointConfig:
     """Van der Merwe's scaled sigma points (filterpy ``MerweScaledSigmaPoints``)."""
 
-    alpha: float = _pos("-", 1.0, "spread of the sigma points")
+    alpha: float = positive("-", 1.0, "spread of the sigma points")
     beta: float = param("-", 0.0, 10.0, "prior knowledge of the distribution (2 for Gaussian)")
     kappa: float = param("-", -10.0, 10.0, "secondary scaling")
 
 
 @dataclass(frozen=True)
 class InitConfig:
-    position_std_m: float = _pos("m", 10.0, "initial position uncertainty, per axis")
-    velocity_std_m_s: float = _pos("m/s", 10.0, "initial velocity uncertainty (v starts at 0)")
-    attitude_std_rad: float = _pos("rad", 1.0, "initial attitude uncertainty, per axis")
-    gyro_bias_std_rad_s: float = _pos("rad/s", 1.0, "initial gyro bias uncertainty")
-    acc_bias_std_m_s2: float = _pos("m/s^2", 5.0, "initial accel bias uncertainty")
+    position_std_m: float = positive("m", 10.0, "initial position uncertainty, per axis")
+    velocity_std_m_s: float = positive("m/s", 10.0, "initial velocity uncertainty (v starts at 0)")
+    attitude_std_rad: float = positive("rad", 1.0, "initial attitude uncertainty, per axis")
+    gyro_bias_std_rad_s: float = positive("rad/s", 1.0, "initial gyro bias uncertainty")
+    acc_bias_std_m_s2: float = positive("m/s^2", 5.0, "initial accel bias uncertainty")
     min_updates: int = param("-", 1, 10000, "fused poses before the state can be healthy")
 
 
 @dataclass(frozen=True)
 class HealthLimits:
-    position_std_max_m: float = _pos("m", 10.0, "above this 1-sigma: COVARIANCE_HIGH")
-    velocity_std_max_m_s: float = _pos("m/s", 10.0, "above this 1-sigma: COVARIANCE_HIGH")
-    attitude_std_max_rad: float = _pos("rad", 1.0, "above this 1-sigma: COVARIANCE_HIGH")
-    report_period_s: float = _pos("s", 10.0, "period of the report on the health topic")
+    position_std_max_m: float = positive("m", 10.0, "above this 1-sigma: COVARIANCE_HIGH")
+    velocity_std_max_m_s: float = positive("m/s", 10.0, "above this 1-sigma: COVARIANCE_HIGH")
+    attitude_std_max_rad: float = positive("rad", 1.0, "above this 1-sigma: COVARIANCE_HIGH")
+    report_period_s: float = positive("s", 10.0, "period of the report on the health topic")
 
 
 @dataclass(frozen=True)
 class EndEffectorConfig:
-    position_std_m: float = _pos("m", 1.0, "end-effector MoCap position noise, per axis")
-    attitude_std_rad: float = _pos("rad", 1.0, "end-effector MoCap attitude noise, per axis")
-    deflection_walk_m_sqrt_s: float = _pos(
+    position_std_m: float = positive("m", 1.0, "end-effector MoCap position noise, per axis")
+    attitude_std_rad: float = positive("rad", 1.0, "end-effector MoCap attitude noise, per axis")
+    deflection_walk_m_sqrt_s: float = positive(
         "m/sqrt(s)", 10.0, "random walk of the tip offset (how fast the deflection may change)"
     )
-    rotation_walk_rad_sqrt_s: float = _pos(
+    rotation_walk_rad_sqrt_s: float = positive(
         "rad/sqrt(s)", 10.0, "random walk of the probe orientation offset"
     )
-    deflection_max_m: float = _pos("m", 1.0, "a larger measured offset is rejected as a glitch")
-    gate_chi2: float = _pos("-", 1000.0, "Mahalanobis^2 gate of the 3-D tip offset innovation")
-    deflection_rate_tau_s: float = _pos(
+    deflection_max_m: float = positive("m", 1.0, "a larger measured offset is rejected as a glitch")
+    gate_chi2: float = positive("-", 1000.0, "Mahalanobis^2 gate of the 3-D tip offset innovation")
+    deflection_rate_tau_s: float = positive(
         "s", 1.0, "low-pass time constant of the tip offset's rate (the elastic part of v_W_E)"
     )
-    stale_s: float = _pos("s", 10.0, "no fused end-effector MoCap for this long: EE_STALE")
-    arm_stale_s: float = _pos("s", 10.0, "no arm state for this long: ARM_STALE")
+    stale_s: float = positive("s", 10.0, "no fused end-effector MoCap for this long: EE_STALE")
+    arm_stale_s: float = positive("s", 10.0, "no arm state for this long: ARM_STALE")
     arm_extrapolation_max_s: float = param(
         "s", 0.0, 1.0, "joint positions are extrapolated with their rates at most this long"
     )

@@ -12,11 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..core.validate import param
-
-
-def _pos(unit: str, hi: float, doc: str):
-    return param(unit, 0.0, hi, doc, lo_open=True)
+from ..core.validate import param, positive
 
 
 @dataclass(frozen=True)
@@ -26,33 +22,33 @@ class FlightConfig:
         doc="true: start the motors and take off by itself once ready, hover hover_time_s, "
         "land (SITL and tests only); false: wait for a command",
     )
-    ready_time_s: float = _pos(
+    ready_time_s: float = positive(
         "s", 60.0, "state healthy, end-effector and arm fresh for this long before a start"
     )
-    hover_height_m: float = _pos("m", 10.0, "take-off climb above the pose on the ground")
+    hover_height_m: float = positive("m", 10.0, "take-off climb above the pose on the ground")
     hover_time_s: float = param(
         "s", 0.0, 86400.0, "automatic sequence: time in hover before the landing"
     )
-    motor_start_timeout_s: float = _pos(
+    motor_start_timeout_s: float = positive(
         "s", 120.0, "all six motors spinning and the input ramp done within this, else abort"
     )
-    motor_stop_timeout_s: float = _pos(
+    motor_stop_timeout_s: float = positive(
         "s", 60.0, "every motor stopped within this after STOP, else an emergency stop"
     )
-    landed_speed_m_s: float = _pos(
+    landed_speed_m_s: float = positive(
         "m/s", 1.0, "landed: speed below this for landed_time_s at the end of the descent"
     )
-    landed_time_s: float = _pos("s", 10.0, "see landed_speed_m_s")
-    landed_timeout_s: float = _pos(
+    landed_time_s: float = positive("s", 10.0, "see landed_speed_m_s")
+    landed_timeout_s: float = positive(
         "s",
         60.0,
         "descent played and still not still after this: landed anyway (the legs are pressed "
         "down; a drifting velocity estimate must not keep the motors on)",
     )
-    stale_s: float = _pos("s", 5.0, "state, end-effector, arm or motor state older: not ready")
-    start_tolerance_m: float = _pos(
+    stale_s: float = positive("s", 5.0, "state, end-effector, arm or motor state older: not ready")
+    start_tolerance_m: float = positive(
         "m", 1.0, "a trajectory handed to the sequence must start this close to the hover pose"
     )
-    start_tolerance_rad: float = _pos(
+    start_tolerance_rad: float = positive(
         "rad", 1.0, "... and its attitude and arm joints this close to those held"
     )

@@ -21,7 +21,15 @@ from typing import Any, Literal
 
 import yaml
 
-from ..core.validate import ConfigError, ConfigIssue, from_mapping, load_section, param, read_yaml
+from ..core.validate import (
+    ConfigError,
+    ConfigIssue,
+    from_mapping,
+    load_section,
+    param,
+    positive,
+    read_yaml,
+)
 from ..inspection.calibration import (
     Calibration,
     CalibrationError,
@@ -36,14 +44,12 @@ CALIBRATION_KIND = "ec_calibration"
 CALIBRATION_VERSION = 1
 
 
-def _pos(unit: str, hi: float, doc: str, **kw: Any):
-    return param(unit, 0.0, hi, doc, lo_open=True, **kw)
-
-
 @dataclass(frozen=True)
 class ThresholdsConfig:
-    liftoff_max_cal: float = _pos("cal", 100.0, "contact when w_l is below", default=15.0)
-    weld_min_cal: float = _pos("cal", 100.0, "weld when in contact and w_w is above", default=1.4)
+    liftoff_max_cal: float = positive("cal", 100.0, "contact when w_l is below", default=15.0)
+    weld_min_cal: float = positive(
+        "cal", 100.0, "weld when in contact and w_w is above", default=1.4
+    )
 
 
 @dataclass(frozen=True)
@@ -51,13 +57,13 @@ class CalibrationProcedureConfig:
     contact_gap_max_m: float = param(
         "m", -0.02, 0.0, "estimated gap at or below which a sample is contact (pressed in)"
     )
-    air_gap_min_m: float = _pos("m", 1.0, "estimated gap at or above which a sample is air")
-    air_span_cal: float = _pos("cal", 1e4, "calibrated size of the air-to-contact span")
+    air_gap_min_m: float = positive("m", 1.0, "estimated gap at or above which a sample is air")
+    air_span_cal: float = positive("cal", 1e4, "calibrated size of the air-to-contact span")
     liftoff_range_factor: float = param(
         "-", 1.0, 6.0, "lift-off range checked for linearity, times the contact threshold"
     )
-    max_noise_fraction: float = _pos("-", 1.0, "largest noise std, times the weld threshold")
-    max_nonlinearity_fraction: float = _pos(
+    max_noise_fraction: float = positive("-", 1.0, "largest noise std, times the weld threshold")
+    max_nonlinearity_fraction: float = positive(
         "-", 1.0, "largest lift-off deviation across its line, times the weld threshold"
     )
     min_samples: int = param("-", 10, 10**6, "contact and air samples needed, each")
@@ -66,7 +72,7 @@ class CalibrationProcedureConfig:
         "-", 3.0, 100.0, "reference-weld samples stand this many noise std off lift-off"
     )
     min_weld_samples: int = param("-", 5, 10**6, "reference-weld samples needed")
-    min_weld_angle_rad: float = _pos(
+    min_weld_angle_rad: float = positive(
         "rad", 0.5 * math.pi, "smallest angle between weld and lift-off directions"
     )
 
@@ -78,17 +84,17 @@ class PipeSurveyConfig:
         "rad", -math.pi - 1e-6, math.pi + 1e-6, "x_P = Rz(yaw) Ry(pitch) x_W"
     )
     axis_pitch_rad: float = param("rad", -0.5 * math.pi - 1e-6, 0.5 * math.pi + 1e-6, "axis pitch")
-    diameter_m: float = _pos("m", 10.0, "outer diameter")
-    length_m: float = _pos("m", 100.0, "length")
+    diameter_m: float = positive("m", 10.0, "outer diameter")
+    length_m: float = positive("m", 100.0, "length")
 
 
 @dataclass(frozen=True)
 class WeldMapConfig:
-    max_pose_gap_s: float = _pos("s", 1.0, "a weld sample needs pose estimates this close")
-    crossing_gap_s: float = _pos("s", 10.0, "a longer pause between weld samples: new crossing")
+    max_pose_gap_s: float = positive("s", 1.0, "a weld sample needs pose estimates this close")
+    crossing_gap_s: float = positive("s", 10.0, "a longer pause between weld samples: new crossing")
     min_run_samples: int = param("-", 1, 10**4, "shorter crossings are noise, left out")
     min_crossings: int = param("-", 2, 10**4, "crossings needed for a weld line")
-    position_std_m: float = _pos("m", 0.1, "probe position estimate error, per crossing")
+    position_std_m: float = positive("m", 0.1, "probe position estimate error, per crossing")
 
 
 @dataclass(frozen=True)
@@ -121,9 +127,9 @@ def load_inspection(path: str | Path) -> InspectionConfig:
 class InstrumentFile:
     instrument: str = param("-", doc="instrument model and serial")
     probe: str = param("-", doc="probe model and serial")
-    frequency_hz: float = _pos("Hz", 1e8, "excitation frequency")
+    frequency_hz: float = positive("Hz", 1e8, "excitation frequency")
     gain_db: float = param("dB", -100.0, 200.0, "instrument gain")
-    rate_hz: float = _pos("Hz", 1e6, "sample rate")
+    rate_hz: float = positive("Hz", 1e6, "sample rate")
 
 
 @dataclass(frozen=True)
@@ -131,7 +137,7 @@ class BasisFile:
     null_v: Vec = param("V", -1e6, 1e6, "signal in contact on base metal [re, im]", shape=(2,))
     liftoff_dir: Vec = param("-", -1.0, 1.0, "unit lift-off direction [re, im]", shape=(2,))
     weld_dir: Vec = param("-", -1.0, 1.0, "unit weld direction [re, im]", shape=(2,))
-    scale_v_per_cal: float = _pos("V/cal", 1e6, "instrument units per calibrated unit")
+    scale_v_per_cal: float = positive("V/cal", 1e6, "instrument units per calibrated unit")
     weld_from: Literal["reference", "setting"] = param("-", doc="how the weld direction was found")
 
 
@@ -139,8 +145,8 @@ class BasisFile:
 class QualityFile:
     noise_cal: float = param("cal", 0.0, 1e6, "noise std per component")
     nonlinearity_cal: float = param("cal", 0.0, 1e6, "largest lift-off deviation across its line")
-    checked_range_cal: float = _pos("cal", 1e6, "lift-off range checked for linearity")
-    span_v: float = _pos("V", 1e6, "air-to-contact span")
+    checked_range_cal: float = positive("cal", 1e6, "lift-off range checked for linearity")
+    span_v: float = positive("V", 1e6, "air-to-contact span")
     contact_spread_cal: float = param("cal", 0.0, 1e6, "robust std of w_l in contact")
     n_contact: int = param("-", 0, 10**9, "contact samples")
     n_air: int = param("-", 0, 10**9, "air samples")
@@ -151,8 +157,10 @@ class QualityFile:
 
 @dataclass(frozen=True)
 class ThresholdsChecked:
-    liftoff_max_cal: float = _pos("cal", 100.0, "contact threshold the recording was checked for")
-    weld_min_cal: float = _pos("cal", 100.0, "weld threshold the recording was checked for")
+    liftoff_max_cal: float = positive(
+        "cal", 100.0, "contact threshold the recording was checked for"
+    )
+    weld_min_cal: float = positive("cal", 100.0, "weld threshold the recording was checked for")
 
 
 @dataclass(frozen=True)

@@ -20,13 +20,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from ..core.validate import load_yaml, param
+from ..core.validate import load_yaml, param, positive
 
 Vec = tuple[float, ...]
-
-
-def _pos(unit: str, hi: float, doc: str, shape: tuple[int, ...] | None = None):
-    return param(unit, 0.0, hi, doc, shape=shape, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -42,8 +38,8 @@ class PipeSurveyConfig:
         "axis slope (the planner keeps the arm plane across the axis, so a "
         "near-vertical pipe is out of scope)",
     )
-    diameter_m: float = _pos("m", 3.0, "outer diameter")
-    length_m: float = _pos("m", 20.0, "length of the accessible section")
+    diameter_m: float = positive("m", 3.0, "outer diameter")
+    length_m: float = positive("m", 20.0, "length of the accessible section")
 
 
 @dataclass(frozen=True)
@@ -66,7 +62,7 @@ class PatternConfig:
     """The raster: parallel passes, alternating direction, ``spacing_m`` apart on the surface."""
 
     passes: int = param("-", 1, 50, "number of passes")
-    spacing_m: float = _pos("m", 1.0, "distance between passes on the surface")
+    spacing_m: float = positive("m", 1.0, "distance between passes on the surface")
     direction: Literal["axial", "circumferential"] = param(
         "-",
         doc="axial: passes along the axis (they cross a girth weld); circumferential: "
@@ -80,15 +76,17 @@ class PatternConfig:
 class ContactConfig:
     """How the probe is put on, slid over and taken off the surface."""
 
-    sliding_speed_m_s: float = _pos("m/s", 0.2, "speed of the contact point on the surface")
-    preload_depth_m: float = _pos(
+    sliding_speed_m_s: float = positive("m/s", 0.2, "speed of the contact point on the surface")
+    preload_depth_m: float = positive(
         "m",
         0.05,
         "the desired tip is planned this far inside the surface (the holder spring "
         "absorbs it; at most the spring stroke)",
     )
-    standoff_m: float = _pos("m", 0.5, "pre-contact pose: the tip this far out along the normal")
-    approach_speed_m_s: float = _pos("m/s", 0.1, "speed along the normal to and from contact")
+    standoff_m: float = positive(
+        "m", 0.5, "pre-contact pose: the tip this far out along the normal"
+    )
+    approach_speed_m_s: float = positive("m/s", 0.1, "speed along the normal to and from contact")
     standoff_hold_s: float = param(
         "s", 0.0, 60.0, "hover at the pre-contact pose before pushing, and after taking off"
     )
@@ -125,10 +123,10 @@ class TolerancesConfig:
     """Task tolerances and planning margins (checked on every sample of the plan, and on the
     closed loop the control-aware check simulates)."""
 
-    perpendicularity_max_deg: float = _pos("deg", 30.0, "probe axis to the surface normal")
-    gap_max_m: float = _pos("m", 0.01, "largest predicted air gap while in contact")
-    tracking_max_m: float = _pos("m", 0.1, "largest predicted tip error along the surface")
-    free_space_tracking_max_m: float = _pos(
+    perpendicularity_max_deg: float = positive("deg", 30.0, "probe axis to the surface normal")
+    gap_max_m: float = positive("m", 0.01, "largest predicted air gap while in contact")
+    tracking_max_m: float = positive("m", 0.1, "largest predicted tip error along the surface")
+    free_space_tracking_max_m: float = positive(
         "m", 0.5, "largest predicted tip error away from the pipe (well inside the clearance)"
     )
     min_input_margin: float = param(
@@ -141,8 +139,8 @@ class TolerancesConfig:
 
 @dataclass(frozen=True)
 class StageSpacingConfig:
-    pass_m: float = _pos("m", 0.2, "redundancy stages along a pass at most this far apart")
-    transition_m: float = _pos("m", 0.2, "... along a transition")
+    pass_m: float = positive("m", 0.2, "redundancy stages along a pass at most this far apart")
+    transition_m: float = positive("m", 0.2, "... along a transition")
     smoothing_m: float = param(
         "m", 0.0, 0.5, "the stages' free DoFs are smoothed by a Gaussian this wide along the path"
     )
@@ -153,10 +151,10 @@ class GridConfig:
     """The discretised free DoFs of the global search (coarse grid; refined ``refine`` x)."""
 
     roll_about_probe_max_deg: float = param("deg", 0.0, 45.0, "|rho| range")
-    roll_about_probe_step_deg: float = _pos("deg", 45.0, "rho step")
+    roll_about_probe_step_deg: float = positive("deg", 45.0, "rho step")
     vehicle_pitch_max_deg: float = param("deg", 0.0, 45.0, "|pitch| range")
-    vehicle_pitch_step_deg: float = _pos("deg", 45.0, "pitch step")
-    shoulder_step_deg: float = _pos("deg", 45.0, "q1 step over its whole range")
+    vehicle_pitch_step_deg: float = positive("deg", 45.0, "pitch step")
+    shoulder_step_deg: float = positive("deg", 45.0, "q1 step over its whole range")
     refine: int = param("-", 1, 8, "fine grid: the coarse steps divided by this")
 
 
@@ -168,7 +166,7 @@ class WeightsConfig:
     manipulability: float = param("-", 0.0, 1e3, "reward per unit of |sin q2|")
     energy: float = param("-", 0.0, 1e3, "cost per unit of sum w^3 / hover's")
     clearance: float = param("-", 0.0, 1e3, "cost of clearance below clearance_soft_m")
-    clearance_soft_m: float = _pos("m", 1.0, "clearance below which the cost grows")
+    clearance_soft_m: float = positive("m", 1.0, "clearance below which the cost grows")
     smoothness: float = param("-", 0.0, 1e3, "cost of one coarse grid step per centimetre")
     wake: float = param(
         "-", 0.0, 1e3, "cost of the pipe in a propeller's wake, per (depth / prop radius)^2"
@@ -182,10 +180,10 @@ class FreeSpaceConfig:
 
     seed: int = param("-", 0, 2**31 - 1, "seed of the sampler (a plan is reproducible)")
     max_iterations: int = param("-", 1, 100000, "RRT-Connect extension rounds")
-    step_m: float = _pos("m", 2.0, "largest extension in the weighted configuration metric")
-    resolution_m: float = _pos("m", 0.5, "collision checks along an edge this far apart")
+    step_m: float = positive("m", 2.0, "largest extension in the weighted configuration metric")
+    resolution_m: float = positive("m", 0.5, "collision checks along an edge this far apart")
     shortcut_rounds: int = param("-", 0, 1000, "random shortcut attempts")
-    joint_weight_m_per_rad: float = _pos("m/rad", 2.0, "metric: a joint radian counts as this")
+    joint_weight_m_per_rad: float = positive("m/rad", 2.0, "metric: a joint radian counts as this")
     box_margin_m: float = param("m", 0.0, 10.0, "sampling box: the poses' hull grown by this")
 
 

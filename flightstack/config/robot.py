@@ -1,4 +1,3 @@
-# ruff: noqa: RUF009  (param() is this project's dataclasses.field wrapper, see core/validate.py)
 """Schema of ``config/robot/*.yaml``: the nominal physical model of the aerial manipulator.
 
 Frames: ``R`` is the vehicle body frame at the airframe CoM (x forward through the frontal
@@ -17,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from ..core.validate import load_yaml, param
+from ..core.validate import load_yaml, param, positive
 
 Vec = tuple[float, ...]
 Mat = tuple[tuple[float, ...], ...]
@@ -26,22 +25,17 @@ Mat = tuple[tuple[float, ...], ...]
 SERVO_MODEL_NUMBERS = {"MX-64": 311, "MX-28": 30}
 
 
-def _pos(unit: str, hi: float, doc: str, shape: tuple[int, ...] | None = None):
-    """A strictly positive quantity."""
-    return param(unit, 0.0, hi, doc, shape=shape, lo_open=True)
-
-
 @dataclass(frozen=True)
 class VehicleConfig:
-    mass_kg: float = _pos("kg", 20.0, "airframe mass without arm, holder and probe")
+    mass_kg: float = positive("kg", 20.0, "airframe mass without arm, holder and probe")
     inertia_kg_m2: Mat = param(
         "kg m^2", -5.0, 5.0, "airframe inertia about its CoM, in R", shape=(3, 3)
     )
-    diameter_m: float = _pos("m", 3.0, "tip to tip, propellers included")
-    height_m: float = _pos("m", 2.0, "overall height, landing gear included")
-    frame_radius_m: float = _pos("m", 1.5, "centre to rotor axis")
-    body_radius_m: float = _pos("m", 2.0, "clearance cylinder radius, propellers included")
-    body_height_m: float = _pos("m", 2.0, "clearance cylinder height")
+    diameter_m: float = positive("m", 3.0, "tip to tip, propellers included")
+    height_m: float = positive("m", 2.0, "overall height, landing gear included")
+    frame_radius_m: float = positive("m", 1.5, "centre to rotor axis")
+    body_radius_m: float = positive("m", 2.0, "clearance cylinder radius, propellers included")
+    body_height_m: float = positive("m", 2.0, "clearance cylinder height")
     body_center_R_m: Vec = param("m", -1.0, 1.0, "clearance cylinder centre in R", shape=(3,))
 
     def __post_init__(self) -> None:
@@ -75,12 +69,12 @@ class RotorConfig:
 
 @dataclass(frozen=True)
 class PropellerConfig:
-    thrust_coeff_n_per_hz2: float = _pos("N/(rev/s)^2", 1.0, "thrust = c_f * w^2")
-    drag_coeff_nm_per_hz2: float = _pos("N m/(rev/s)^2", 0.1, "drag torque = c_d * w^2")
+    thrust_coeff_n_per_hz2: float = positive("N/(rev/s)^2", 1.0, "thrust = c_f * w^2")
+    drag_coeff_nm_per_hz2: float = positive("N m/(rev/s)^2", 0.1, "drag torque = c_d * w^2")
     speed_min_hz: float = param("rev/s", 0.0, 1000.0, "lowest commanded speed in flight")
-    speed_max_hz: float = _pos("rev/s", 1000.0, "highest commanded speed")
-    time_constant_s: float = _pos("s", 1.0, "first-order response of the speed loop")
-    radius_m: float = _pos("m", 1.0, "propeller radius")
+    speed_max_hz: float = positive("rev/s", 1000.0, "highest commanded speed")
+    time_constant_s: float = positive("s", 1.0, "first-order response of the speed loop")
+    radius_m: float = positive("m", 1.0, "propeller radius")
 
     def __post_init__(self) -> None:
         if self.speed_min_hz >= self.speed_max_hz:
@@ -110,19 +104,19 @@ class ServoConfig:
 
 @dataclass(frozen=True)
 class ArmConfig:
-    base_mass_kg: float = _pos("kg", 5.0, "servos and bracket fixed at the arm base")
+    base_mass_kg: float = positive("kg", 5.0, "servos and bracket fixed at the arm base")
     base_position_R_m: Vec = param("m", -1.0, 1.0, "arm base frame origin in R", shape=(3,))
     base_rpy_R_rad: Vec = param("rad", -math.pi, math.pi, "R_R_B = Rz(y) Ry(p) Rx(r)", shape=(3,))
     dh: tuple[DHConfig, ...] = param("-", doc="one entry per joint")
-    link_masses_kg: Vec = _pos("kg", 5.0, "moving link masses", shape=(2,))
+    link_masses_kg: Vec = positive("kg", 5.0, "moving link masses", shape=(2,))
     link_com_ratio: Vec = param("-", 0.0, 1.0, "CoM fraction from joint i to link end", shape=(2,))
     joint_min_rad: Vec = param("rad", -math.pi, math.pi, "lower joint limits", shape=(2,))
     joint_max_rad: Vec = param("rad", -math.pi, math.pi, "upper joint limits", shape=(2,))
     j_am: Mat = param("-", -10.0, 10.0, "v_joint = J_AM v_motor", shape=(2, 2))
-    motor_speed_max_rad_s: Vec = _pos("rad/s", 50.0, "servo speed limits", shape=(2,))
-    motor_accel_max_rad_s2: Vec = _pos("rad/s^2", 1000.0, "servo accel limits", shape=(2,))
+    motor_speed_max_rad_s: Vec = positive("rad/s", 50.0, "servo speed limits", shape=(2,))
+    motor_accel_max_rad_s2: Vec = positive("rad/s^2", 1000.0, "servo accel limits", shape=(2,))
     servo_models: tuple[ServoConfig, ...] = param("-", doc="servo of joint 1, then joint 2")
-    joint_stiffness_nm_per_rad: Vec = _pos("N m/rad", 1e4, "nominal elasticity", shape=(2,))
+    joint_stiffness_nm_per_rad: Vec = positive("N m/rad", 1e4, "nominal elasticity", shape=(2,))
 
     def __post_init__(self) -> None:
         if len(self.dh) != 2:
@@ -142,10 +136,10 @@ class ArmConfig:
 
 @dataclass(frozen=True)
 class HolderConfig:
-    mass_kg: float = _pos("kg", 2.0, "compliant slider and its spring")
-    length_m: float = _pos("m", 1.0, "end of the last link to the probe tip at preload")
-    spring_stiffness_n_per_m: float = _pos("N/m", 1e5, "compression spring rate")
-    stroke_m: float = _pos("m", 0.1, "travel between the end stops")
+    mass_kg: float = positive("kg", 2.0, "compliant slider and its spring")
+    length_m: float = positive("m", 1.0, "end of the last link to the probe tip at preload")
+    spring_stiffness_n_per_m: float = positive("N/m", 1e5, "compression spring rate")
+    stroke_m: float = positive("m", 0.1, "travel between the end stops")
     preload_n: float = param("N", 0.0, 100.0, "spring force at zero compression")
 
     def __post_init__(self) -> None:
@@ -155,10 +149,10 @@ class HolderConfig:
 
 @dataclass(frozen=True)
 class ProbeConfig:
-    length_m: float = _pos("m", 1.0, "pen probe body length")
-    diameter_m: float = _pos("m", 0.1, "pen probe body diameter")
-    tip_radius_m: float = _pos("m", 0.05, "contact sphere radius at the tip")
-    mass_kg: float = _pos("kg", 1.0, "probe mass")
+    length_m: float = positive("m", 1.0, "pen probe body length")
+    diameter_m: float = positive("m", 0.1, "pen probe body diameter")
+    tip_radius_m: float = positive("m", 0.05, "contact sphere radius at the tip")
+    mass_kg: float = positive("kg", 1.0, "probe mass")
 
 
 @dataclass(frozen=True)

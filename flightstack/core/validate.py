@@ -69,6 +69,19 @@ def param(
     return dataclasses.field(default=default, metadata=meta)
 
 
+def positive(
+    unit: str,
+    hi: float | None,
+    doc: str = "",
+    shape: int | tuple[int, ...] | None = None,
+    **kw: Any,
+) -> Any:
+    """A strictly positive leaf, ``(0, hi]`` (``shape`` an int: a vector of that length)."""
+    if isinstance(shape, int):
+        shape = (shape,)
+    return param(unit, 0.0, hi, doc, shape=shape, lo_open=True, **kw)
+
+
 def describe(meta: dict) -> str:
     """Human text for what a leaf expects: its range and unit."""
     lo, hi, unit = meta.get("lo"), meta.get("hi"), meta.get("unit", "-")
