@@ -127,9 +127,13 @@ class FlightTrajectories:
         return with_tip_offset(tr, tip_offset_W)
 
     def tip_offset(self, p: RefPoint) -> np.ndarray:
-        """The reference tip of ``p`` minus the rigid kinematics of its vehicle and arm."""
-        p_E, _ = ee_pose_W(self.model, p.p_W_R, quat_to_rot(p.q_W_R), p.q_arm)
-        return p.p_W_E - p_E
+        return tip_offset(self.model, p)
+
+
+def tip_offset(model: RobotModel, p: RefPoint) -> np.ndarray:
+    """The reference tip of ``p`` minus the rigid kinematics of its vehicle and arm."""
+    p_E, _ = ee_pose_W(model, p.p_W_R, quat_to_rot(p.q_W_R), p.q_arm)
+    return p.p_W_E - p_E
 
 
 def with_tip_offset(traj: Trajectory, offset_W: np.ndarray) -> Trajectory:

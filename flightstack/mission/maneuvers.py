@@ -20,8 +20,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..control.flight_trajectories import TipModel, waypoint_of, with_tip_offset
-from ..model.arm import ee_pose_W
+from ..control.flight_trajectories import TipModel, tip_offset, waypoint_of, with_tip_offset
 from ..model.robot_model import RobotModel
 from ..model.so3 import quat_to_rot, rot_from_rpy, rot_to_quat, rpy_from_rot
 from ..planning.pipe import Pipe
@@ -43,9 +42,7 @@ class Generators:
         return hover(self.model, a, duration_s, self.sample_hz, segment)
 
     def tip_offset(self, p: RefPoint) -> np.ndarray:
-        """The reference tip of ``p`` minus the rigid kinematics of its vehicle and arm."""
-        p_E, _ = ee_pose_W(self.model, p.p_W_R, quat_to_rot(p.q_W_R), p.q_arm)
-        return p.p_W_E - p_E
+        return tip_offset(self.model, p)
 
 
 def transfer(g: Generators, tip: TipModel, held: RefPoint, plan: Trajectory) -> Trajectory:
