@@ -65,12 +65,10 @@ class MissionWatch:
                 print(f"  [{e.t_pub_s:7.2f} s] {e.source}: {tag}{e.text}", file=self.out)
         if st is not None and t >= self._next_line:
             self._next_line = t + self.every_s
-            wall = time.monotonic() - self._t_wall0
+            wall = max(time.monotonic() - self._t_wall0, 1e-6)
             print(
                 f"  [{t:7.2f} s] phase {st.phase} ({st.phase_time_s:.0f} s), "
-                f"{t / wall:.2f}x real time"
-                if wall > 0
-                else "",
+                f"{t / wall:.2f}x real time",
                 file=self.out,
             )
 
