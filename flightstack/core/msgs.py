@@ -81,7 +81,9 @@ class Message:
         cls._struct = struct.Struct(fmt)
         # Precomputed for a cheap constructor: (name, count, dtype) and (name, default).
         cls._vectors = tuple(
-            (f.name, f.count, _DTYPES.get(f.kind, np.float64)) for f in cls.FIELDS if f.is_vector
+            (f.name, f.count, np.dtype(_DTYPES.get(f.kind, np.float64)))
+            for f in cls.FIELDS
+            if f.is_vector
         )
         cls._scalars = tuple(
             (f.name, "" if f.kind == "s" else (False if f.kind == "?" else 0))
@@ -99,7 +101,9 @@ class Message:
         setattr_ = object.__setattr__
         for name, count, dtype in self._vectors:
             v = values.pop(name, None)
-            if v is None:
+            if type(v) is np.ndarray and v.dtype is dtype and v.shape == (count,):
+                arr = v.copy()  # the usual case, 3x cheaper than np.array(v, dtype)
+            elif v is None:
                 arr = np.zeros(count, dtype)
             else:
                 arr = np.array(v, dtype)

@@ -16,6 +16,7 @@ rates and accelerations, so a finished trajectory is a hover, not an extrapolati
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -114,6 +115,13 @@ class Trajectory:
             raise TrajectoryError("segment: expected N non-negative integers")
         object.__setattr__(self, "in_contact", _ro(c.astype(bool)))
         object.__setattr__(self, "segment", _ro(seg.astype(np.int64)))
+        # for sample(): Python lists are cheaper than numpy scalars one at a time
+        object.__setattr__(self, "_t_list", self.t_s.tolist())
+        object.__setattr__(self, "_contact_list", self.in_contact.tolist())
+        object.__setattr__(self, "_segment_list", self.segment.tolist())
+        cubics, nlerp = _interval_cubics(self)
+        object.__setattr__(self, "_cubics", _ro(cubics))
+        object.__setattr__(self, "_nlerp", nlerp)
 
     @property
     def n(self) -> int:
@@ -138,8 +146,13 @@ class Trajectory:
         )
 
     def sample(self, t_s: float) -> RefPoint:
-        """The interpolated reference at ``t_s`` (see the module for each field's rule)."""
-        t = self.t_s
+        """The interpolated reference at ``t_s`` (see the module for each field's rule).
+
+        The player calls this at 500 Hz, so the rules are precomputed per interval as one
+        cubic in ``u`` for every field side by side (:func:`_interval_cubics`): a sample is a
+        (4,) @ (4, W) product, then the quaternions' normalisation (or their slerp proper when
+        the interval turns by more than 3.6 deg)."""
+        t = self._t_list
         if t_s <= t[0]:
             return self.knot(0)
         if t_s >= t[-1]:
@@ -148,31 +161,66 @@ class Trajectory:
                 getattr(out, name)[:] = 0.0
             out.t_s = t_s
             return out
-        i = int(np.searchsorted(t, t_s, side="right")) - 1
-        h = float(t[i + 1] - t[i])
-        u = (t_s - float(t[i])) / h
-        vals = {}
-        for name in ("v_W_R", "a_W_R", "omega_R", "domega_R", "dq_arm", "p_W_E"):
-            a = getattr(self, name)
-            vals[name] = a[i] + u * (a[i + 1] - a[i])
-        for name in QUATERNIONS:
-            a = getattr(self, name)
-            vals[name] = slerp(a[i], a[i + 1], u)
+        i = bisect.bisect_right(t, t_s) - 1
+        u = (t_s - t[i]) / (t[i + 1] - t[i])
+        row = np.array((1.0, u, u * u, u * u * u)) @ self._cubics[i]
+        if self._nlerp[i]:
+            q = row[_QUATS].reshape(3, 4)
+            q /= np.sqrt((q * q).sum(axis=1))[:, None]
+        else:
+            for name in QUATERNIONS:
+                q = getattr(self, name)
+                row[_SLICE[name]] = slerp(q[i], q[i + 1], u)
         return RefPoint(
-            t_s=t_s,
-            p_W_R=_hermite(self.p_W_R, self.v_W_R, i, u, h),
-            q_arm=_hermite(self.q_arm, self.dq_arm, i, u, h),
-            in_contact=bool(self.in_contact[i]),
-            segment=int(self.segment[i]),
-            **vals,
+            t_s,
+            *(row[sl] for sl in _FIELD_SLICES),
+            in_contact=self._contact_list[i],
+            segment=self._segment_list[i],
         )
 
 
-def _hermite(x: np.ndarray, dx: np.ndarray, i: int, u: float, h: float) -> np.ndarray:
-    u2, u3 = u * u, u * u * u
-    h00, h10 = 2 * u3 - 3 * u2 + 1, u3 - 2 * u2 + u
-    h01, h11 = -2 * u3 + 3 * u2, u3 - u2
-    return h00 * x[i] + h10 * h * dx[i] + h01 * x[i + 1] + h11 * h * dx[i + 1]
+# The packed row: the positions, their rates (contiguous, for the Hermite step), the other
+# linear fields, the quaternions (contiguous, for the slerp).
+_PACK_ORDER = (
+    "p_W_R", "q_arm", "v_W_R", "dq_arm", "a_W_R", "omega_R", "domega_R", "p_W_E",
+    *QUATERNIONS,
+)  # fmt: skip
+_SLICE: dict[str, slice] = {}
+_col = 0
+for _name in _PACK_ORDER:
+    _width = dict(FIELDS)[_name]
+    _SLICE[_name] = slice(_col, _col + _width)
+    _col += _width
+_FIELD_SLICES = [_SLICE[name] for name, _ in FIELDS]  # in RefPoint's order
+_POS, _POS_RATE = slice(0, 5), slice(5, 10)  # [p_W_R, q_arm], [v_W_R, dq_arm]
+_QUATS = slice(_col - 12, _col)
+assert _SLICE["dq_arm"].stop == 10 and _SLICE["q_W_R"].start == _QUATS.start
+
+
+def _interval_cubics(tr: Trajectory) -> tuple[np.ndarray, list[bool]]:
+    """Per interval ``i``, the coefficients ``C[i]`` (4, W) of ``[1, u, u^2, u^3] @ C[i]``
+    giving every field of the packed row at ``u`` in [0, 1]: the Hermite cubic for the
+    positions (on their rates), the chord for the linear fields and for the quaternions (their
+    far knot on the near side, for the normalised lerp); and whether that lerp is within
+    1e-6 rad of the slerp (the knots' quaternions within 3.6 deg, as :func:`slerp`)."""
+    x = np.hstack([getattr(tr, name) for name in _PACK_ORDER])
+    x0, x1 = x[:-1], x[1:].copy()
+    nlerp = np.ones(len(x0), dtype=bool)
+    for name in QUATERNIONS:
+        sl = _SLICE[name]
+        d = np.einsum("ij,ij->i", x0[:, sl], x1[:, sl])
+        x1[:, sl] *= np.where(d < 0.0, -1.0, 1.0)[:, None]
+        nlerp &= np.abs(d) > 0.9995
+    C = np.zeros((len(x0), 4, x.shape[1]))
+    C[:, 0] = x0
+    C[:, 1] = x1 - x0
+    h = np.diff(tr.t_s)[:, None]
+    p0, p1 = x0[:, _POS], x1[:, _POS]
+    d0, d1 = h * x0[:, _POS_RATE], h * x1[:, _POS_RATE]
+    C[:, 1, _POS] = d0
+    C[:, 2, _POS] = 3.0 * (p1 - p0) - 2.0 * d0 - d1
+    C[:, 3, _POS] = 2.0 * (p0 - p1) + d0 + d1
+    return C, nlerp.tolist()
 
 
 def slerp(q0: np.ndarray, q1: np.ndarray, u: float) -> np.ndarray:

@@ -116,6 +116,47 @@ def test_interpolation_rules(traj):
     assert np.all(end.v_W_R == 0.0) and np.all(end.a_W_R == 0.0) and np.all(end.dq_arm == 0.0)
 
 
+def _sample_field_by_field(tr, t_s):
+    """The module's rules applied one field at a time (what the packed sampler must give)."""
+    i = int(np.searchsorted(tr.t_s, t_s, side="right")) - 1
+    h = tr.t_s[i + 1] - tr.t_s[i]
+    u = (t_s - tr.t_s[i]) / h
+    h00, h10 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u
+    h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
+    out = {}
+    for name, _ in FIELDS:
+        a = getattr(tr, name)
+        out[name] = a[i] + u * (a[i + 1] - a[i])
+    for x, dx in (("p_W_R", "v_W_R"), ("q_arm", "dq_arm")):
+        X, D = getattr(tr, x), getattr(tr, dx)
+        out[x] = h00 * X[i] + h10 * h * D[i] + h01 * X[i + 1] + h11 * h * D[i + 1]
+    for name in ("q_W_R", "q_W_E", "q_W_I"):
+        q = getattr(tr, name)
+        out[name] = slerp(q[i], q[i + 1], u)
+    return out, bool(tr.in_contact[i]), int(tr.segment[i])
+
+
+def test_sampling_follows_each_fields_rule_at_any_time(traj):
+    # knots 3 apart make large rotations (slerp proper, not the near-knot nlerp), and one
+    # quaternion column with flipped signs on every other knot (the short arc)
+    sparse = {n: v[::3] for n, v in _fields(traj).items()}
+    q = sparse["q_W_E"].copy()
+    q[1::2] *= -1.0
+    sparse["q_W_E"] = q
+    spin = quat_exp(np.array([0.0, 0.0, 0.5]))  # 0.5 rad between knots of q_W_I
+    q_I = sparse["q_W_I"].copy()
+    q_I[1::2] = [quat_mul(q_I[k], spin) for k in range(1, len(q_I), 2)]
+    sparse["q_W_I"] = q_I
+    rng = np.random.default_rng(7)
+    for tr in (traj, Trajectory(**sparse)):
+        for t in rng.uniform(tr.t_s[0], tr.t_s[-1], 300):
+            got = tr.sample(t)
+            want, contact, segment = _sample_field_by_field(tr, t)
+            for name, _ in FIELDS:
+                np.testing.assert_allclose(getattr(got, name), want[name], atol=1e-12, err_msg=name)
+            assert (got.in_contact, got.segment, got.t_s) == (contact, segment, t)
+
+
 def test_hermite_positions_are_exact_for_a_cubic():
     t = np.array([0.0, 0.7, 1.5])
     p = lambda x: np.stack([x**3, -(x**2), 2 * x], -1)  # noqa: E731
