@@ -46,11 +46,13 @@ _SLOWEST = 32767
 _MIN_ENCODABLE_HZ = 1e6 / 65535.0  # below this the half period saturates
 
 _I = struct.Struct(">cB6h")
+_I_VALUES = struct.Struct(">6h")
 _C = struct.Struct(">cB3h")
 _M = struct.Struct(">cBBhhH")
 _B = struct.Struct(">cBH")
 _U32 = struct.Struct(">I")
 _U16 = struct.Struct(">H")
+_SEQ = [bytes((i,)) for i in range(256)]
 
 
 @dataclass(frozen=True)
@@ -102,6 +104,22 @@ class _Deframer:
         self.dropped = 0
 
     def feed(self, data: bytes) -> list[bytes]:
+        if (
+            not self._buf
+            and data[:1] == b"^"
+            and data.find(b"$") == len(data) - 1
+            and data.find(b"^", 1) < 0
+        ):  # exactly one frame (a lockstep host's tick): what the general path below gives
+            body = data[1:-1]
+            if b"!" in body:
+                self.dropped += 1
+                return []
+            if b"\\" in body:
+                body = self._unescape(body)
+            if body and len(body) <= _MAX_BODY:
+                return [body]
+            self.dropped += 1
+            return []
         buf = self._buf
         buf += data
         out: list[bytes] = []
@@ -185,8 +203,15 @@ class Tk3Board:
         self._seq = {"I": 0, "C": 0, "B": 0}
         self._motor_seq = [0] * self.config.n_motors
         self._last_cmd_s = -math.inf
-        self._acc = (0, 0, 0)
-        self._gyro = (0, 0, 0)
+        self._imu_values = bytes(12)  # acc and gyro as packed in the I frame
+        self._starting = False  # some motor may be starting (cleared by _advance_motors)
+        self._watchdog_first_s = min(self.config.watchdog_s, self.config.watchdog_stop_s)
+        n = self.config.n_motors
+        self._w_full = struct.Struct(f">{n}h")
+        self._w_full_len = 1 + 2 * n
+        # The half periods of the last full ``w`` while they are every motor's (and no ``q``
+        # throttle is in force): a repeated ``w`` then changes nothing. None: unknown.
+        self._w_values: tuple[int, ...] | None = None
         self._mag = (0, 0, 0)
         self._battery_mv = 0
         self.rx_commands = 0
@@ -200,8 +225,14 @@ class Tk3Board:
 
     def set_imu(self, acc_mps2: tuple[float, float, float], gyro_rad_s: tuple[float, ...]) -> None:
         """Specific force (m/s²) and angular velocity (rad/s) in the board frame."""
-        self._acc = tuple([max(-32768, min(32767, round(a * 1e3))) for a in acc_mps2])
-        self._gyro = tuple([max(-32768, min(32767, round(w * 1e3))) for w in gyro_rad_s])
+        self.set_imu_values((*acc_mps2, *gyro_rad_s))
+
+    def set_imu_values(self, values) -> None:
+        """:meth:`set_imu` from one sequence ``(ax, ay, az, gx, gy, gz)`` (once per tick)."""
+        v = [round(x * 1e3) for x in values]
+        if min(v) < -32768 or max(v) > 32767:
+            v = [max(-32768, min(32767, x)) for x in v]
+        self._imu_values = _I_VALUES.pack(*v)
 
     def set_mag(self, mag_T: tuple[float, float, float]) -> None:
         self._mag = tuple(_i16(b * 1e8) for b in mag_T)
@@ -245,6 +276,12 @@ class Tk3Board:
         return [self._target_hz(m) for m in self._motors]
 
     @property
+    def any_throttle(self) -> bool:
+        """Whether some motor is driven by a ``q`` throttle (else :attr:`target_throttle` is
+        all None)."""
+        return any(m.throttle_cmd is not None for m in self._motors)
+
+    @property
     def target_throttle(self) -> list[float | None]:
         """Open-loop throttle (-1..1) per motor when driven by ``q``, else None."""
         return [m.throttle_cmd if m.mode == "spinning" else None for m in self._motors]
@@ -253,13 +290,31 @@ class Tk3Board:
         """Like :attr:`target_velocity_hz`, for a plant that picks the direction of the slowest
         speed itself: 0.0 for a stopped motor *and* for "as slow as possible" (a starting
         motor, a half period of 0 or ``±32767``), whose sign is not a direction."""
-        return [self._plant_target_hz(m) for m in self._motors]
+        cfg = self.config
+        lo, hi = cfg.min_velocity_hz, cfg.max_velocity_hz
+        out = []
+        for m in self._motors:  # (_plant_target_hz inlined: this runs at every new command)
+            p = m.half_period_us
+            if m.mode != "spinning" or m.throttle_cmd is not None or p == 0 or abs(p) >= _SLOWEST:
+                out.append(0.0)
+            else:
+                v = 1e6 / (2.0 * p)
+                out.append(math.copysign(min(max(abs(v), lo), hi), v))
+        return out
 
     def motor_flags(self, index: int) -> int:
         """Status bits reported for motor ``index``: 0x10 starting, 0x20 spinning, 0x80 emerg."""
         m = self._motors[index]
         flags = STARTING if m.mode == "starting" else SPINNING if m.mode == "spinning" else 0
         return flags | (EMERGENCY if m.emergency else 0)
+
+    def motor_flags_all(self) -> list[int]:
+        """:meth:`motor_flags` of every motor."""
+        return [
+            (STARTING if m.mode == "starting" else SPINNING if m.mode == "spinning" else 0)
+            | (EMERGENCY if m.emergency else 0)
+            for m in self._motors
+        ]
 
     def stream_period_us(self, kind: str) -> int:
         """Current period of stream ``I``, ``C``, ``M`` or ``B`` (0 = off)."""
@@ -270,14 +325,6 @@ class Tk3Board:
         caller refreshes a measurement only when it is about to be sent."""
         period = self._period_us[kind]
         return bool(period) and round(now_s * 1e6) >= self._next_us[kind]
-
-    def _plant_target_hz(self, m: _Motor) -> float:
-        if m.mode != "spinning" or m.throttle_cmd is not None:
-            return 0.0
-        p = m.half_period_us
-        if p == 0 or abs(p) >= _SLOWEST:
-            return 0.0
-        return self._target_hz(m)
 
     def _target_hz(self, m: _Motor) -> float:
         cfg = self.config
@@ -310,6 +357,20 @@ class Tk3Board:
         return self._deframer.dropped
 
     def _command(self, body: bytes, now_s: float) -> bytes | None:
+        if body[0] == 0x77 and len(body) == self._w_full_len:  # ``w`` for every motor
+            values = self._w_full.unpack_from(body, 1)
+            if values != self._w_values:  # (most repeat the last command: nothing changes)
+                changed = False
+                for m, v in zip(self._motors, values, strict=True):
+                    changed |= m.half_period_us != v or m.throttle_cmd is not None
+                    m.half_period_us, m.throttle_cmd = v, None
+                self._w_values = values
+                if changed:
+                    self.revision += 1
+            self._last_cmd_s = now_s
+            self.velocity_commands += 1
+            return b""
+        self._w_values = None  # (any other command may change the motors' half periods)
         kind, arg = body[:1], body[1:]
         n = len(arg)
         if kind == b"?" and n == 0:
@@ -327,6 +388,7 @@ class Tk3Board:
                 if m.mode == "off" and not m.emergency:
                     m.mode, m.started_at_s, m.half_period_us = "starting", now_s, _SLOWEST
                     m.throttle_cmd = None
+                    self._starting = True
             self._last_cmd_s = now_s
             self.revision += 1
             return b""
@@ -364,27 +426,60 @@ class Tk3Board:
 
     def poll(self, now_s: float) -> bytes:
         """Advance the firmware to ``now_s``; returns the stream frames due by then."""
-        self._advance_motors(now_s)
+        if self._starting or now_s - self._last_cmd_s >= self._watchdog_first_s:
+            self._advance_motors(now_s)  # (else it would change nothing)
         now_us = round(now_s * 1e6)
-        out = []
-        if self._due("C", now_us):
-            out.append(self._frame_c())
-        if self._due("B", now_us):
-            out.append(escape_frame(_B.pack(b"B", self._next_seq("B"), self._battery_mv)))
-        if self._due("M", now_us):
-            out += [self._frame_m(i) for i in range(len(self._motors))]
-        if self._due("I", now_us):
-            out.append(escape_frame(_I.pack(b"I", self._next_seq("I"), *self._acc, *self._gyro)))
-        return b"".join(out)
+        period, nxt = self._period_us, self._next_us
+        out = b""
+        if period["C"] and now_us >= nxt["C"]:
+            self._schedule("C", now_us)
+            out = self._frame_c()
+        if period["B"] and now_us >= nxt["B"]:
+            self._schedule("B", now_us)
+            out += escape_frame(_B.pack(b"B", self._next_seq("B"), self._battery_mv))
+        if period["M"] and now_us >= nxt["M"]:
+            self._schedule("M", now_us)
+            out += b"".join([self._frame_m(i) for i in range(len(self._motors))])
+        if period["I"] and now_us >= nxt["I"]:
+            self._schedule("I", now_us)
+            seq = self._seq["I"]
+            self._seq["I"] = (seq + 1) & 0xFF
+            body = b"I" + _SEQ[seq] + self._imu_values
+            if _NEEDS_ESCAPE.search(body) is None:
+                out += b"^" + body + b"$"
+            else:
+                out += escape_frame(body)
+        return out
+
+    def due_streams(self, now_s: float) -> str:
+        """The streams :meth:`poll` at ``now_s`` will emit, as a string of their letters in
+        the order ``CBMI`` (:meth:`due` for all four at once)."""
+        now_us = round(now_s * 1e6)
+        period, nxt = self._period_us, self._next_us
+        due = ""
+        if period["C"] and now_us >= nxt["C"]:
+            due = "C"
+        if period["B"] and now_us >= nxt["B"]:
+            due += "B"
+        if period["M"] and now_us >= nxt["M"]:
+            due += "M"
+        if period["I"] and now_us >= nxt["I"]:
+            due += "I"
+        return due
 
     def _due(self, stream: str, now_us: int) -> bool:
         period = self._period_us[stream]
         if not period or now_us < self._next_us[stream]:
             return False
+        self._schedule(stream, now_us)
+        return True
+
+    def _schedule(self, stream: str, now_us: int) -> None:
+        """Stream ``stream`` emitted at ``now_us``: its next frame."""
+        period = self._period_us[stream]
         nxt = self._next_us[stream] + period
         # after a stall of the caller, restart the schedule instead of bursting
         self._next_us[stream] = nxt if nxt > now_us else now_us + period
-        return True
 
     def _next_seq(self, stream: str) -> int:
         s = self._seq[stream]
@@ -420,10 +515,14 @@ class Tk3Board:
     def _advance_motors(self, now_s: float) -> None:
         cfg = self.config
         silent_s = now_s - self._last_cmd_s
+        starting = False
         for m in self._motors:
-            if m.mode == "starting" and now_s - m.started_at_s >= cfg.start_delay_s:
-                m.mode = "spinning"
-                self.revision += 1
+            if m.mode == "starting":
+                if now_s - m.started_at_s >= cfg.start_delay_s:
+                    m.mode = "spinning"
+                    self.revision += 1
+                else:
+                    starting = True
             if m.mode != "spinning":
                 continue
             if silent_s >= cfg.watchdog_stop_s:
@@ -435,5 +534,7 @@ class Tk3Board:
             ):
                 m.half_period_us = _SLOWEST if m.half_period_us >= 0 else -_SLOWEST
                 m.throttle_cmd = None
+                self._w_values = None
                 self.watchdog_slow_events += 1
                 self.revision += 1
+        self._starting = starting

@@ -239,6 +239,11 @@ class Plant:
         s = self.imu.sample
         return ImuSample(self.imu.seq, self.imu.t_sample_s, s[:3].copy(), s[3:].copy())
 
+    def imu_values(self) -> list[float]:
+        """The latest IMU sample's values, ``[acc_R (3), gyro_R (3)]`` as floats (the per-tick
+        path of :meth:`imu_sample`)."""
+        return self.imu.sample.tolist()
+
     def pop_mocap_frames(self) -> list[MocapFrame]:
         """MoCap frames that became available since the last call, oldest first."""
         return self.mocap.pop(self.t_s)

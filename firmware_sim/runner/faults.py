@@ -94,27 +94,27 @@ class DelayLine:
     """Bytes (or datagrams) held until a release time, in order."""
 
     def __init__(self) -> None:
-        self._queue: deque[tuple[float, bytes]] = deque()
+        self.queue: deque[tuple[float, bytes]] = deque()  # (release time, data), in order
 
     def __len__(self) -> int:
-        return len(self._queue)
+        return len(self.queue)
 
     def push(self, t_s: float, delay_s: float, data: bytes) -> None:
         release = t_s + delay_s
-        if self._queue and self._queue[-1][0] > release:
-            release = self._queue[-1][0]  # a link keeps its order
-        self._queue.append((release, data))
+        if self.queue and self.queue[-1][0] > release:
+            release = self.queue[-1][0]  # a link keeps its order
+        self.queue.append((release, data))
 
     def pop_due(self, t_s: float) -> list[bytes]:
         out = []
-        q = self._queue
+        q = self.queue
         while q and q[0][0] <= t_s + 1e-9:
             out.append(q.popleft()[1])
         return out
 
     def pass_through(self, t_s: float, delay_s: float | None, data: bytes) -> list[bytes]:
         """What goes on the wire now, given ``data`` produced now and the delay in force."""
-        if delay_s is None and not self._queue:
+        if delay_s is None and not self.queue:
             return [data] if data else []
         if data:
             self.push(t_s, delay_s or 0.0, data)

@@ -122,6 +122,10 @@ class Wiring:
         self._last_pose: list[tuple | None] = [None, None]
         self._last_ec: complex | None = None
         self._delay = {d: DelayLine() for d in ("tk3", "imu", "mocap", "ec", "arm")}
+        # Their queues, tested per step (empty unless a ``delayed`` fault filled them).
+        self._tk3_line, self._imu_line, self._mocap_line, self._ec_line, self._arm_line = (
+            self._delay[d].queue for d in ("tk3", "imu", "mocap", "ec", "arm")
+        )
         scenario = plant.scenario
         self._imu_std = (scenario.imu.accel_noise_m_s2, scenario.imu.gyro_noise_rad_s)
         self._mocap_std = (scenario.mocap.position_noise_m, scenario.mocap.attitude_noise_rad)
@@ -140,7 +144,7 @@ class Wiring:
             self._sync_emergencies()
         mocap = self._mocap(t)
         ec = self._ec_samples(t)
-        arm = b"".join(self._delay["arm"].pop_due(t)) if len(self._delay["arm"]) else b""
+        arm = b"".join(self._delay["arm"].pop_due(t)) if self._arm_line else b""
         tk3, made, sent = self._tk3(t)
         return Emission(mocap, ec, arm, tk3, made, sent)
 
@@ -154,26 +158,29 @@ class Wiring:
 
     def _tk3(self, t: float) -> tuple[bytes, int, int]:
         board, faults = self.board, self.faults
-        imu_due = board.due("I", t)
+        due = board.due_streams(t)  # refresh only what is about to be sent
+        imu_due = "I" in due
         if imu_due:
-            self._refresh_imu()
-        if board.due("M", t):
-            self._refresh_motors()
-        if board.due("B", t):
-            board.set_battery(self._motor_state_now().battery_v)
-        if board.due("C", t):
-            q = self.plant.truth().q_W_R.tolist()
-            board.set_mag(_rotate_inv(q, MAG_W_T))
+            if faults.any:
+                self._refresh_imu()
+            else:
+                board.set_imu_values(self.plant.imu_values())
+                self._last_imu = True
+        if len(due) > imu_due:
+            if "M" in due:
+                self._refresh_motors()
+            if "B" in due:
+                board.set_battery(self._motor_state_now().battery_v)
+            if "C" in due:
+                q = self.plant.truth().q_W_R.tolist()
+                board.set_mag(_rotate_inv(q, MAG_W_T))
         out = board.poll(t)
         if board.revision != self._board_rev:
             self.push_board()
         made = 1 if imu_due else 0
-        if not faults.any and not self._tk3_held():
+        if not faults.any and not self._imu_line and not self._tk3_line:
             return out, made, made
         return self._tk3_faults(out, t, made)
-
-    def _tk3_held(self) -> bool:
-        return bool(len(self._delay["imu"]) or len(self._delay["tk3"]))
 
     def _refresh_imu(self) -> None:
         faults = self.faults
@@ -228,8 +235,9 @@ class Wiring:
         """The board's motor modes and targets into the plant (after a command or a poll)."""
         board, plant = self.board, self.plant
         self._board_rev = board.revision
-        for i in range(self._n_motors):
-            prev, now = self._flags[i], board.motor_flags(i)
+        flags = board.motor_flags_all()
+        for i in range(self._n_motors) if flags != self._flags else ():
+            prev, now = self._flags[i], flags[i]
             if prev == now:
                 continue
             self._flags[i] = now
@@ -244,9 +252,10 @@ class Wiring:
             elif prev & EMERGENCY and not now & EMERGENCY:
                 plant.stop_motors(i)  # ``x`` cleared the latched emergency
         targets = board.speed_targets_hz()
-        for i, thr in enumerate(board.target_throttle):
-            if thr is not None:
-                targets[i] = thr * self._w_max_hz
+        if board.any_throttle:
+            for i, thr in enumerate(board.target_throttle):
+                if thr is not None:
+                    targets[i] = thr * self._w_max_hz
         if targets != self._targets:  # most ``w`` frames repeat the last command
             self._targets = targets
             plant.set_prop_speed_cmd(targets)
@@ -345,7 +354,7 @@ class Wiring:
         """The bus's replies, after the servo faults."""
         faults = self.faults
         line = self._delay["arm"]
-        if not faults.any and not len(line):
+        if not faults.any and not line.queue:
             return reply
         if faults.any and reply:
             packets = [
@@ -365,7 +374,7 @@ class Wiring:
     def _ec_samples(self, t: float) -> bytes:
         samples = self.plant.pop_ec_samples()
         faults = self.faults
-        if not samples and not (faults.any and len(self._delay["ec"])):
+        if not samples and not (faults.any and self._ec_line):
             return b""
         frames = []
         for s in samples:
@@ -389,7 +398,7 @@ class Wiring:
     def ec_out(self, frames: list[bytes], t: float) -> bytes:
         faults = self.faults
         line = self._delay["ec"]
-        if not faults.any and not len(line):
+        if not faults.any and not line.queue:
             return b"".join(frames)
         g = faults.get("ec", "garbage")
         data = (
@@ -406,10 +415,10 @@ class Wiring:
 
     def _mocap(self, t: float) -> list[bytes]:
         frames = self.plant.pop_mocap_frames()
+        if not frames and not self._mocap_line:
+            return []
         faults = self.faults
         line = self._delay["mocap"]
-        if not frames and not len(line):
-            return []
         out = []
         for f in frames:
             if faults.any and self.mocap_silent():
@@ -430,14 +439,14 @@ class Wiring:
                 self._last_pose[b] = (p, q)
                 self.natnet.set_body_pose(name, p.tolist(), q.tolist(), tracked)
             out.append(self.natnet.frame(t, f.t_capture_s, f.frame_number))
-        if not faults.any and not len(line):
+        if not faults.any and not line.queue:
             return out
         g = faults.get("mocap", "garbage")
         if g is not None:
             rng = self._rng["mocap"]
             out = [corrupt(d, rng) if rng.random() < min(1.0, g) else d for d in out]
         delay = faults.get("mocap", "delayed")
-        if delay is None and not len(line):
+        if delay is None and not line.queue:
             return out
         for d in out:
             line.push(t, delay or 0.0, d)
