@@ -17,6 +17,24 @@ already averaged over the step (trapezoid on the inputs as well).
 Process noise is added after the transform, from the continuous densities: white gyro noise
 on the attitude, white accelerometer noise on the velocity (and its integral on the
 position), random walks on the biases. No allocation per call.
+
+Layout and cost. numpy costs about a microsecond per call on arrays this small, whatever
+their size, and more when the innermost loop is short (a quaternion's 4 components): so the
+points are held as columns (components x points, see :mod:`.sigma`), every kernel runs
+along rows of 31 or 62 points, and the work is grouped into as few calls as the formulas
+allow:
+
+* everything linear in the error: one product ``W chi`` gives the attitude errors, the
+  rotation increments, the specific forces and the linear part of the position and
+  velocity errors;
+* the two rotations of the specific force are trilinear maps of ``(q q^T, f)``, so each is one
+  outer product and one matrix product with a constant tensor (the ``f +`` of the trapezoid
+  folds into the first through ``|dq| = 1``, the nominal rotation and the ``dt`` factors
+  into the second);
+* the attitude triple product is one bilinear map of ``(exp(dtheta), dq)``.
+
+The result is the same as the point-by-point formulas above to rounding (tested against
+filterpy's unscented transform of the same points).
 """
 
 from __future__ import annotations
@@ -25,25 +43,44 @@ import numpy as np
 
 from ..model.robot_model import GRAVITY_M_S2
 from . import layout as L
-from .quat_batch import HAMILTON, QuatBatch, left_matrix, mul_into, rot_into
+from .quat_batch import HAMILTON, ROTATION, left_matrix
 
 G_W = np.array([0.0, 0.0, -GRAVITY_M_S2])
 G_W.flags.writeable = False
+_G_Z = -GRAVITY_M_S2
+
+_EPS_NORM = 1e-12  # as quat_batch: below this a vector part is treated as zero
 
 
-def _conj_left_hamilton() -> np.ndarray:
-    """``T`` (4, 64): ``(c @ T).reshape(16, 4) = HAMILTON @ left_matrix(c).T``, so that
-    ``c * (p * q)`` is ``outer(p, q).ravel() @ (c @ T).reshape(16, 4)``."""
-    T = np.empty((4, 16, 4))
+def _conj_left_hamilton_T() -> np.ndarray:
+    """``T`` (4, 64): ``(c @ T).reshape(4, 16)`` is the map ``outer(p, q).ravel() -> c * (p * q)``
+    (as a matrix acting on columns of stacked outer products)."""
+    T = np.empty((4, 4, 16))
     for a in range(4):
         e = np.zeros(4)
         e[a] = 1.0
-        T[a] = HAMILTON @ left_matrix(e, np.empty((4, 4))).T
+        T[a] = (HAMILTON @ left_matrix(e, np.empty((4, 4))).T).T
     return T.reshape(4, 64)
 
 
-_CONJ_LEFT_HAMILTON = _conj_left_hamilton()
-_CONJ_LEFT_HAMILTON.flags.writeable = False
+def _rotate_tensor(add_identity: bool) -> np.ndarray:
+    """``T`` (3, 48) with ``R(q) f = T @ (outer(q, q).ravel() x f)`` (index ``3 k + c`` for
+    the outer product's ``k`` and the vector's ``c``), for a unit ``q``; with
+    ``add_identity``, ``f + R(q) f`` (``f = |q|^2 f``)."""
+    T = np.zeros((3, 16, 3))
+    for r in range(3):
+        for c in range(3):
+            T[r, :, c] = ROTATION[:, 3 * r + c]
+            if add_identity and r == c:
+                T[r, [0, 5, 10, 15], c] += 1.0
+    return T.reshape(3, 48)
+
+
+_CONJ_LEFT_HAMILTON_T = _conj_left_hamilton_T()
+_ROTATE = _rotate_tensor(False)
+_ROTATE_PLUS_I = _rotate_tensor(True)
+for _a in (_CONJ_LEFT_HAMILTON_T, _ROTATE, _ROTATE_PLUS_I):
+    _a.flags.writeable = False
 
 
 class ImuProcess:
@@ -57,29 +94,47 @@ class ImuProcess:
     ):
         m = n_sigma
         self.m = m
-        self._qb = QuatBatch(2 * m)
-        self._phi = np.empty((2 * m, 3))  # [attitude errors; rotation increments]
-        self._quat = np.empty((2 * m, 4))  # [exp(dtheta); dq]
-        self._rot = np.empty((2 * m, 3, 3))  # [R(exp(dtheta)); R(dq)]
-        self._f = np.empty((m, 3, 1))
-        self._fm = np.empty((m, 3, 1))
-        # position and velocity errors in one product: [dp dv] = [chi_p chi_v fb] @ M, with
-        # M = [[I, 0], [dt I, I], [dt^2/4 R^T, dt/2 R^T]] (fb: twice the body-frame specific
-        # force, see propagate), less row 0 (the central point)
-        self._Z = np.zeros((m, 9))
-        self._fb = self._Z[:, 6:9, None]  # R(dtheta) (f + R(dq) f) lands in Z directly
-        self._M = np.zeros((9, 6))
-        self._M[0:3, 0:3] = np.eye(3)
-        self._M[3:6, 3:6] = np.eye(3)
-        self._M_dt = None
-        self._Y = np.empty((m, 6))
-        self._qrel = np.empty((m, 4))
-        self._conj_dq0 = np.empty(4)
-        self._H = np.empty(64)
-        self._R_q = np.empty((3, 3))
-        self._tmp3 = np.empty(3)
-        # Q(dt) = Q1 dt + Q2 dt^2 + Q3 dt^3 (exact for white acceleration noise on p, v).
         n = L.N_ERROR
+        # One product W chi^T fills rows 9:30 of B, whose rows 0:15 are the propagated errors
+        # X_T (components x points): rows 9:15 the bias errors (passed through), then
+        # C = rows 15:30: [dth_x, inc_x, dth_y, inc_y, dth_z, inc_z] (so that C[0:6] holds
+        # the 62 rotation vectors, component by component), f (3), the linear parts of dp (3)
+        # and dv (3), with inc = (omega - db_g) dt, f = acc - b_a - db_a (offsets in c).
+        self._B = np.zeros((n + n, m))
+        self.X_T = self._B[0:n]
+        C = self._C = self._B[n:]
+        self._W = np.zeros((6 + n, n))
+        W = self._W
+        for c in range(3):
+            W[c, L.E_BG.start + c] = W[3 + c, L.E_BA.start + c] = 1.0
+            W[6 + 2 * c, L.E_TH.start + c] = 1.0
+            W[6 + 6 + c, L.E_BA.start + c] = -1.0
+            W[6 + 9 + c, L.E_P.start + c] = 1.0
+            W[6 + 12 + c, L.E_V.start + c] = 1.0
+        self._W_dt = None
+        self._c = np.zeros((n, 1))
+        self._phi = C[0:6].reshape(3, 2 * m)  # a view: rotation vectors, one per column
+        self._f = C[6:9]
+        self._lin = C[9:15]
+        self._sq = np.empty((3, 2 * m))
+        self._th = np.empty(2 * m)
+        self._s = np.empty(2 * m)
+        self._quat = np.empty((4, 2 * m))  # [exp(dtheta) | dq] per column
+        self._outer = np.empty((4, 4, 2 * m))
+        self._Of = np.empty((16, 3, m))
+        self._h = np.empty((3, m))
+        self._Oh = np.empty((16, 3, m))
+        self._K = np.zeros((6, 3))
+        self._Mt = np.empty((6, 48))
+        self._Y = np.empty((6, m))
+        self._pq = np.empty((4, 4, m))
+        self._conj_dq0 = np.empty(4)
+        self._HT = np.empty(64)
+        self._qrel = np.empty((4, m))
+        self._usq = np.empty((3, m))
+        self._n = np.empty(m)
+        self._k = np.empty(m)
+        # Q(dt) = Q1 dt + Q2 dt^2 + Q3 dt^3 (exact for white acceleration noise on p, v).
         self._Q1 = np.zeros((n, n))
         self._Q2 = np.zeros((n, n))
         self._Q3 = np.zeros((n, n))
@@ -103,67 +158,105 @@ class ImuProcess:
         dt_s: float,
         X_out: np.ndarray,
     ) -> None:
-        """Propagate the sigma points ``x [+] chi`` over ``dt_s``.
+        """Propagate the sigma points ``x [+] chi`` (m, 15) over ``dt_s``.
 
         ``x`` (16,) is overwritten with the propagated central point; ``X_out`` (m, 15) gets
         every point's error relative to it (row 0 is zero).
         """
-        m, qb = self.m, self._qb
-        phi, quat, rot = self._phi, self._quat, self._rot
-        # rotation vectors: the attitude errors, then the increments (omega - db_g) dt
-        phi[:m] = chi[:, L.E_TH]
-        np.subtract(gyro_R, x[L.X_BG], out=self._tmp3)
-        np.subtract(self._tmp3, chi[:, L.E_BG], out=phi[m:])
-        phi[m:] *= dt_s
-        qb.exp(phi, quat)
-        qb.rot(quat, rot)
-        q_e, dq = quat[:m], quat[m:]
-        R_e, R_dq = rot[:m], rot[m:]
-        # specific force in the nominal body frame, trapezoid over the step
-        f = self._f[:, :, 0]
-        np.subtract(acc_R, x[L.X_BA], out=self._tmp3)
-        np.subtract(self._tmp3, chi[:, L.E_BA], out=f)
-        np.matmul(R_dq, self._f, out=self._fm)
-        self._fm += self._f
-        np.matmul(R_e, self._fm, out=self._fb)
-        # a_W = R(q) fb / 2 + g_W per point; its difference to the central point's, da, makes
-        # the position and velocity errors: dv = chi_v + da dt, dp = chi_p + (chi_v + da dt/2) dt
-        M = self._M
-        if dt_s != self._M_dt:
-            self._M_dt = dt_s
-            M[3:6, 0:3] = np.eye(3) * dt_s
-        rot_into(x[L.X_Q], self._R_q)
-        R_T = self._R_q.T
-        np.multiply(R_T, 0.25 * dt_s * dt_s, out=M[6:9, 0:3])
-        np.multiply(R_T, 0.5 * dt_s, out=M[6:9, 3:6])
-        Z = self._Z
-        Z[:, 0:6] = chi[:, 0:6]
+        X_out[:] = self.propagate_T(x, chi, gyro_R, acc_R, dt_s).T
+
+    def propagate_T(
+        self, x: np.ndarray, chi: np.ndarray, gyro_R: np.ndarray, acc_R: np.ndarray, dt_s: float
+    ) -> np.ndarray:
+        """:meth:`propagate`, returning the errors as columns: ``X_T`` (15, m), a view of a
+        buffer that the next call overwrites."""
+        m, X_T = self.m, self.X_T
+        X = x.tolist()
+        gx, gy, gz = gyro_R.tolist()
+        ax, ay, az = acc_R.tolist()
+        # everything linear in the errors, in one product
+        W, c, C = self._W, self._c, self._C
+        if dt_s != self._W_dt:
+            self._W_dt = dt_s
+            for k in range(3):
+                W[6 + 2 * k + 1, L.E_BG.start + k] = -dt_s
+                W[6 + 9 + k, L.E_V.start + k] = dt_s
+        c[1, 0], c[3, 0], c[5, 0] = (gx - X[10]) * dt_s, (gy - X[11]) * dt_s, (gz - X[12]) * dt_s
+        c[6, 0], c[7, 0], c[8, 0] = ax - X[13], ay - X[14], az - X[15]
+        np.matmul(W, chi.T, out=self._B[9:])
+        C += c
+        # the 62 unit quaternions exp(phi): attitude errors, then rotation increments
+        phi, sq, th, s, quat = self._phi, self._sq, self._th, self._s, self._quat
+        np.multiply(phi, phi, out=sq)
+        np.add(sq[0], sq[1], out=th)
+        th += sq[2]
+        np.sqrt(th, out=th)
+        np.multiply(th, 0.5, out=s)
+        np.cos(s, out=quat[0])
+        np.sin(s, out=s)
+        # sin(th/2)/th; where th ~ 0 the vector part is ~0 too, so the guard's error is nil.
+        np.maximum(th, _EPS_NORM, out=th)
+        s /= th
+        np.multiply(phi, s, out=quat[1:4])
+        q_e, dq = quat[:, :m], quat[:, m:]
+        outer = self._outer
+        np.multiply(quat[:, None, :], quat[None, :, :], out=outer)
+        O = outer.reshape(16, 2 * m)
+        # specific force through both rotations: a_W - g_W = R(q) R(dtheta) (f + R(dq) f) / 2
+        np.multiply(O[:, None, m:], self._f[None], out=self._Of)
+        np.matmul(_ROTATE_PLUS_I, self._Of.reshape(48, m), out=self._h)
+        np.multiply(O[:, None, :m], self._h[None], out=self._Oh)
+        # [dp; dv] = lin + [dt^2/4; dt/2] R(q) R(dtheta) (f + R(dq) f), relative to point 0
+        w, i, j, k = X[6:10]
+        r = (
+            1 - 2 * (j * j + k * k), 2 * (i * j - w * k), 2 * (i * k + w * j),
+            2 * (i * j + w * k), 1 - 2 * (i * i + k * k), 2 * (j * k - w * i),
+            2 * (i * k - w * j), 2 * (j * k + w * i), 1 - 2 * (i * i + j * j),
+        )  # fmt: skip
+        a, b = 0.25 * dt_s * dt_s, 0.5 * dt_s
+        self._K.ravel()[:] = [a * e for e in r] + [b * e for e in r]
+        np.matmul(self._K, _ROTATE, out=self._Mt)
         Y = self._Y
-        np.matmul(Z, M, out=Y)
-        np.subtract(Y, Y[0], out=X_out[:, 0:6])
-        # attitude errors: log(dq_0^-1 * exp(dtheta) * dq), the triple product as one
-        # bilinear map of (exp(dtheta), dq) whose coefficients are linear in conj(dq_0)
-        c = self._conj_dq0
-        c[0] = dq[0, 0]
-        np.negative(dq[0, 1:], out=c[1:])
-        np.matmul(c, _CONJ_LEFT_HAMILTON, out=self._H)
-        qb.bilinear(q_e, dq, self._H.reshape(16, 4), self._qrel)
-        qb.log(self._qrel, X_out[:, L.E_TH])
-        X_out[:, 9:] = chi[:, 9:]
-        # the central point itself (chi_0 = 0): Y[0] holds its (a_W - g_W) dt^2/2 and dt
-        px, py, pz, vx, vy, vz = x[0:6].tolist()
-        ax, ay, az, bx, by, bz = Y[0].tolist()
-        gx, gy, gz = (G_W * dt_s).tolist()  # g_W dt
-        h = 0.5 * dt_s
-        x[0:6] = (
-            px + dt_s * vx + ax + h * gx,
-            py + dt_s * vy + ay + h * gy,
-            pz + dt_s * vz + az + h * gz,
-            vx + bx + gx,
-            vy + by + gy,
-            vz + bz + gz,
+        np.matmul(self._Mt, self._Oh.reshape(48, m), out=Y)
+        Y += self._lin
+        np.subtract(Y, Y[:, 0:1], out=X_T[0:6])
+        # attitude errors: log(dq_0^-1 * exp(dtheta) * dq), one bilinear map of the pairs
+        # (exp(dtheta), dq) whose coefficients are linear in conj(dq_0)
+        dw, dx, dy, dz = dq[:, 0].tolist()
+        cq = self._conj_dq0
+        cq[0], cq[1], cq[2], cq[3] = dw, -dx, -dy, -dz
+        np.matmul(cq, _CONJ_LEFT_HAMILTON_T, out=self._HT)
+        pq = self._pq
+        np.multiply(q_e[:, None, :], dq[None, :, :], out=pq)
+        qrel = self._qrel
+        np.matmul(self._HT.reshape(4, 16), pq.reshape(16, m), out=qrel)
+        u, usq, nrm, kk = qrel[1:4], self._usq, self._n, self._k
+        np.multiply(u, u, out=usq)
+        np.add(usq[0], usq[1], out=nrm)
+        nrm += usq[2]
+        np.sqrt(nrm, out=nrm)
+        np.arctan2(nrm, qrel[0], out=kk)
+        np.maximum(nrm, _EPS_NORM, out=nrm)
+        kk /= nrm
+        kk *= 2.0
+        np.multiply(u, kk, out=X_T[L.E_TH])
+        # the central point itself (chi_0 = 0): Y[:, 0] holds its (a_W - g_W) dt^2/4 ...
+        px, py, pz, vx, vy, vz = X[0:6]
+        ppx, ppy, ppz, pvx, pvy, pvz = Y[:, 0].tolist()
+        gdt = _G_Z * dt_s  # g_W dt (along z)
+        x[0:10] = (
+            px + dt_s * vx + ppx,
+            py + dt_s * vy + ppy,
+            pz + dt_s * vz + ppz + 0.5 * dt_s * gdt,
+            vx + pvx,
+            vy + pvy,
+            vz + pvz + gdt,
+            w * dw - i * dx - j * dy - k * dz,  # q * dq_0
+            w * dx + i * dw + j * dz - k * dy,
+            w * dy - i * dz + j * dw + k * dx,
+            w * dz + i * dy - j * dx + k * dw,
         )
-        mul_into(x[L.X_Q], dq[0], x[L.X_Q])
+        return X_T
 
     def add_noise(self, P: np.ndarray, dt_s: float) -> None:
         """``P += Q(dt)`` in place (``Q`` kept for the last ``dt``: it is nearly always 1 ms)."""

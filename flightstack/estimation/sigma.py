@@ -44,9 +44,10 @@ class SigmaPoints:
         L, info = lapack.dpotrf(P, lower=1, clean=1)
         if info != 0:
             raise NotPositiveDefinite(f"covariance is not positive definite (dpotrf {info})")
-        np.multiply(L, self.gamma, out=self.L)
         n = self.n
-        self.chi[1 : n + 1] = self.L.T
-        np.negative(self.L.T, out=self.chi[n + 1 :])
-        self.L[:] = L
+        # LAPACK's factor is in Fortran order: its transpose is contiguous, as the rows are
+        plus = self.chi[1 : n + 1]
+        np.multiply(L.T, self.gamma, out=plus)
+        np.negative(plus, out=self.chi[n + 1 :])
+        self.L = L
         return self.chi

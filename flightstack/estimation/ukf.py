@@ -11,12 +11,13 @@ process noise. It can also return the step's *statistical linearisation*
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.linalg import lapack
 
 from . import layout as L
 from .process import ImuProcess
-from .quat_batch import exp_small_into, mul_into, normalize_into
 from .sigma import NotPositiveDefinite, SigmaPoints
 
 
@@ -32,13 +33,13 @@ class ErrorStateUkf:
         self.P = np.eye(n)
         self.F = np.eye(n)  # transition of the last prediction (if asked for)
         m = sigma.n_sigma
-        self._X = np.zeros((m, n))
-        self._Y = np.zeros((m, n))
-        self._Yw = np.zeros((m, n))
+        # deviations of the propagated points (as columns), weighted
+        self._X_T = process.X_T
+        self._Y_T = np.zeros((n, m))
+        self._Yw_T = np.zeros((n, m))
         self._mean = np.zeros(n)
-        self._Wc_col = np.array(sigma.Wc)[:, None]
+        self._Wc = np.array(sigma.Wc)
         self._D = np.zeros((n, n))
-        self._dq = np.zeros(4)
         self._inv_2gamma = 0.5 / sigma.gamma
 
     def set_state(self, x: np.ndarray, P: np.ndarray) -> None:
@@ -50,18 +51,19 @@ class ErrorStateUkf:
     ) -> None:
         """One step over ``dt_s`` with the (step-averaged) IMU sample; raises
         :class:`~.sigma.NotPositiveDefinite` if ``P`` broke down."""
-        chi = self.sigma.generate(self.P)
-        X = self._X
-        self.process.propagate(self.x, chi, gyro_R, acc_R, dt_s, X)
+        sigma = self.sigma
+        chi = sigma.generate(self.P)
+        X = self.process.propagate_T(self.x, chi, gyro_R, acc_R, dt_s)
         # unscented transform of the errors (the bias rows pass through unchanged)
-        np.matmul(self.sigma.Wm, X, out=self._mean)
-        np.subtract(X, self._mean, out=self._Y)
-        np.multiply(self._Y, self._Wc_col, out=self._Yw)
-        np.matmul(self._Y.T, self._Yw, out=self.P)
+        mean, Y = self._mean, self._Y_T
+        np.matmul(X, sigma.Wm, out=mean)
+        np.subtract(X, mean[:, None], out=Y)
+        np.multiply(Y, self._Wc, out=self._Yw_T)
+        np.matmul(self._Yw_T, Y.T, out=self.P)
         if transition:
             self._regress_transition()
         self.process.add_noise(self.P, dt_s)
-        self._fold_mean(self._mean)
+        self._fold_mean(mean)
 
     def _regress_transition(self) -> None:
         """``F = D^T L^-1 / (2 gamma)``, D's rows the differences of the +/- sigma points.
@@ -69,24 +71,37 @@ class ErrorStateUkf:
         This is ``P_{k+1,k} P_k^-1`` for the symmetric sigma set (chi = +/- gamma L e_k).
         """
         n = L.N_ERROR
-        X = self._X
-        np.subtract(X[1 : n + 1], X[n + 1 :], out=self._D)
-        self._D *= self._inv_2gamma
+        X = self._X_T
+        D_T = self._D
+        np.subtract(X[:, 1 : n + 1], X[:, n + 1 :], out=D_T)
+        D_T *= self._inv_2gamma
         # F = D^T L^-1 through the triangular inverse (dtrtri, 4 µs). Not a triangular solve:
         # OpenBLAS runs dtrtrs/dtrsm on its worker threads even at 15x15, and a hand-off to a
         # thread that is not scheduled costs milliseconds on a loaded two-core computer.
         L_inv, info = lapack.dtrtri(self.sigma.L, lower=1)
         if info != 0:
             raise NotPositiveDefinite(f"singular Cholesky factor (dtrtri {info})")
-        np.matmul(self._D.T, L_inv, out=self.F)
+        np.matmul(D_T, L_inv, out=self.F)
 
     def _fold_mean(self, dx: np.ndarray) -> None:
         """Reset: nominal state ``[+]`` the mean error (which is then zero)."""
         x = self.x
-        x[L.X_P] += dx[L.E_P]
-        x[L.X_V] += dx[L.E_V]
-        x[L.X_BG] += dx[L.E_BG]
-        x[L.X_BA] += dx[L.E_BA]
-        q = x[L.X_Q]
-        mul_into(q, exp_small_into(dx[L.E_TH], self._dq), q)
-        normalize_into(q)
+        px, py, pz, vx, vy, vz, w, i, j, k, gx, gy, gz, ax, ay, az = x.tolist()
+        e = dx.tolist()
+        # q * exp(dtheta), normalised with w >= 0 (exp_small_into, mul_into, normalize_into)
+        ex, ey, ez = e[6:9]
+        th = math.sqrt(ex * ex + ey * ey + ez * ez)
+        s = math.sin(0.5 * th) / th if th > 1e-9 else 0.5 - th * th / 48.0
+        c, ex, ey, ez = math.cos(0.5 * th), s * ex, s * ey, s * ez
+        qw = w * c - i * ex - j * ey - k * ez
+        qx = w * ex + i * c + j * ez - k * ey
+        qy = w * ey - i * ez + j * c + k * ex
+        qz = w * ez + i * ey - j * ex + k * c
+        nq = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        if qw < 0.0:
+            nq = -nq
+        x[:] = (
+            px + e[0], py + e[1], pz + e[2], vx + e[3], vy + e[4], vz + e[5],
+            qw / nq, qx / nq, qy / nq, qz / nq,
+            gx + e[9], gy + e[10], gz + e[11], ax + e[12], ay + e[13], az + e[14],
+        )  # fmt: skip
