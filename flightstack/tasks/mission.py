@@ -65,6 +65,7 @@ from .controller import is_fresh
 from .flight import FlightTask
 
 INF = math.inf
+STATUS_PERIOD_S = 0.1  # s, ``mission`` between changes
 OPERATOR = {
     MissionCommand.START: Operator.START,
     MissionCommand.ABORT: Operator.ABORT,
@@ -143,6 +144,8 @@ class MissionTask(Task):
         )
         self.monitor = FaultMonitor(cfg.failsafe)
         self.rates = LinkRates(cfg.preflight.window_s)
+        self._status_key: tuple | None = None  # (phase, failsafe, armed) last published
+        self._next_status_s = -INF
         self._flying: Trajectory | None = None  # the trajectory last handed to the flight task
         self._plan_offset: float | None = None  # t in _flying - t in the plan, plan parts only
         self._mocap_t = -INF  # capture time of the last tracked vehicle MoCap
@@ -219,6 +222,18 @@ class MissionTask(Task):
             self.flight.command(out.flight)
         for severity, text in out.events:
             self._event(t_s, severity, text)
+        self._publish_status(t_s)
+
+    def _publish_status(self, t_s: float) -> None:
+        """``mission`` at once on a change of phase, failsafe or arming, else at
+        STATUS_PERIOD_S: the phase times in the log stay exact, and a watcher in another
+        process (``flightstack sitl``'s progress line) costs the loop a Zenoh put 10 times a
+        second, not 50 (a put costs ~100 us of the daemon's CPU)."""
+        m = self.machine
+        key = (m.phase, m.abort_reason, self.flight.phase in MOTORS_ON)
+        if key == self._status_key and t_s < self._next_status_s:
+            return
+        self._status_key, self._next_status_s = key, t_s + STATUS_PERIOD_S
         self.pub_status.publish(
             MissionStatus(
                 t_s,
@@ -226,7 +241,7 @@ class MissionTask(Task):
                 phase=m.phase.value,
                 failsafe=m.abort_reason[:24],
                 phase_time_s=t_s - m.since_s,
-                armed=self.flight.phase in MOTORS_ON,
+                armed=key[2],
             )
         )
 
