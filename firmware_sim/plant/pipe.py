@@ -89,6 +89,29 @@ class PipeGeometry:
         weld_d = (q[0] - self._s_weld) * nw[0] + q[1] * nw[1] + q[2] * nw[2]
         return dist - tip_radius_m, math.acos(min(max(cos_tilt, -1.0), 1.0)), weld_d
 
+    def distance(self, p_W) -> float:
+        """The distance part of :meth:`signed_distance` (no arrays made)."""
+        return self._closest_P(*self._to_P(p_W, True))[0]
+
+    def probe_coordinates(self, p_W_tip_center, z_W_probe, tip_radius_m: float):
+        """``(gap_m, tilt_rad, weld_distance_m, axial_m, angle_rad)``: the scalars of
+        :meth:`query`, computed as it does, without the arrays it returns besides."""
+        p = self._to_P(p_W_tip_center, True)
+        z = self._to_P(z_W_probe, False)
+        dist, q, n = self._closest_P(*p)
+        cos_tilt = -(z[0] * n[0] + z[1] * n[1] + z[2] * n[2])
+        nw = self._n_weld_P
+        weld_d = (q[0] - self._s_weld) * nw[0] + q[1] * nw[1] + q[2] * nw[2]
+        q_W = self.c_W + self.R_W_P @ np.array(q)
+        q_P = self.R_W_P.T @ (q_W - self.c_W)
+        return (
+            dist - tip_radius_m,
+            math.acos(min(max(cos_tilt, -1.0), 1.0)),
+            weld_d,
+            float(q_P[0]),
+            math.atan2(q_P[1], q_P[2]),
+        )
+
     def signed_distance(self, p_W: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """(distance, closest surface point, outward normal) of a point to the solid pipe."""
         dist, q, n = self._closest_P(*self._to_P(p_W, True))

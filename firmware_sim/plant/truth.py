@@ -54,21 +54,25 @@ def compute_truth(plant, scratch: mujoco.MjData) -> Truth:
     s = float(d.qpos[ids.spring_qpos])
     normal = friction = 0.0
     feet = 0
-    force = np.zeros(6)
-    for i in range(d.ncon):
-        g = set(d.contact.geom[i])
-        if g == ids.tip_pipe:
-            mujoco.mj_contactForce(m, d, i, force)
-            normal += force[0]
-            friction += float(np.hypot(force[1], force[2]))
-        elif ids.ground in g and g & ids.feet:
-            feet += 1
+    ncon = d.ncon
+    if ncon:
+        force = np.zeros(6)
+        for i, pair in enumerate(d.contact.geom[:ncon].tolist()):
+            g = set(pair)
+            if g == ids.tip_pipe:
+                mujoco.mj_contactForce(m, d, i, force)
+                normal += force[0]
+                friction += float(np.hypot(force[1], force[2]))
+            elif ids.ground in g and g & ids.feet:
+                feet += 1
     tip_center = d.geom_xpos[ids.tip_geom]
     z_probe = d.geom_xmat[ids.tip_geom].reshape(3, 3)[:, 2]
-    query = plant.pipe.query(tip_center, z_probe, plant.tip_radius_m)
-    clearance = min(
-        plant.pipe.signed_distance(d.site_xpos[r])[0] - plant.prop_radius_m for r in ids.rotors
+    pipe = plant.pipe
+    gap, tilt, weld_d, axial, angle = pipe.probe_coordinates(
+        tip_center, z_probe, plant.tip_radius_m
     )
+    clearance = min(pipe.distance(p) for p in d.site_xpos[ids.rotors].tolist())
+    clearance -= plant.prop_radius_m
     vel = np.zeros(6)
     mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, ids.othex, vel, 1)
     R_W_R = d.xmat[ids.othex].reshape(3, 3)
@@ -90,12 +94,12 @@ def compute_truth(plant, scratch: mujoco.MjData) -> Truth:
         spring_force_n=plant.spring_preload_n + plant.spring_k_n_per_m * s,
         contact_force_n=normal,
         friction_force_n=friction,
-        gap_m=query.gap_m,
-        tilt_rad=query.tilt_rad,
-        weld_distance_m=query.weld_distance_m,
-        pipe_axial_m=query.axial_m,
-        pipe_angle_rad=query.angle_rad,
-        clearance_m=float(clearance),
+        gap_m=gap,
+        tilt_rad=tilt,
+        weld_distance_m=weld_d,
+        pipe_axial_m=axial,
+        pipe_angle_rad=angle,
+        clearance_m=clearance,
         w_hz=plant.motors.w_hz.copy(),
         wind_W_m_s=plant.wind.v_W_m_s.copy(),
         feet_on_ground=feet,

@@ -85,6 +85,7 @@ class TruthLog:
         self.stride = max(1, round(1.0 / (RATE_HZ * dt_s)))
         self._file = open(path, "w")  # noqa: SIM115 - closed in close()
         self._fields: list[str] | None = None
+        self._row_format = ""
         self._rows_per_flush = round(RATE_HZ)
         self._rows = 0
         self._last_flush_wall = time.monotonic()
@@ -102,14 +103,19 @@ class TruthLog:
             unit = unit_of(name, size)
             cols += [f"{c}[{unit}]" for c in _components(name, size)]
         self._file.write(",".join(cols) + "\n")
+        self._row_format = ",".join(["%.9g"] * len(cols)) + "\n"  # (as f"{v:.9g}", at once)
 
     def write(self, truth) -> None:
         if self._fields is None:
             self._header(truth)
         values = []
         for name in self._fields:
-            values += _flat(getattr(truth, name))
-        self._file.write(",".join(f"{v:.9g}" for v in values) + "\n")
+            v = getattr(truth, name)
+            if type(v) is np.ndarray:
+                values += v.ravel().tolist()
+            else:
+                values += _flat(v)
+        self._file.write(self._row_format % tuple(values))
         self._rows += 1
         self.rows_written += 1
         now = time.monotonic()
