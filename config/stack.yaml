@@ -90,6 +90,23 @@ control:
     # the corners are planned for it.
     contact_force_n: 0.0
     contact_force_ramp_s: 1.0               # ramped in over the 1 s of the planned push
+    # Contact observer (flightstack/control/position.py; off = 0, the paper's law, as shipped).
+    # What wind_6mps showed (issue 10): (1) the normal integral cannot hold the gusts (the tip
+    # rests on the pipe, e_E does not see them: the contact force takes them, 0-3.8 N); (2) a
+    # push F on the 0.2 m pipe is a NEGATIVE tangential stiffness F / r (10 N/m at 2 N) against
+    # K_P = 8 N/m: above ~1.6 N the tip slides around the pipe (40-50 deg off the normal, the
+    # "stick-slip" of the planner's check at 1.5 N); (3) in free flight the 1 N gusts move the
+    # tip by cm (K_P 8), the approach touches early at the wrong angle. The observer cancels a
+    # share a of the change of the external normal force since the contact began, and the
+    # friction and the moment of that force at the tip. a = 0.9 keeps F ~0.6 N (< K_P r) and
+    # the planner's check passes (perpendicularity <= 2.4 deg, tracking <= 4.7 mm), but a
+    # gust still reaches the contact force by beta / (1 + beta), beta = k_spring (1 - a) / K_P
+    # (65 % at a = 0.9): not enough for wind_6mps; a -> 1 rejects it but pushes the spring's
+    # 2 N (planned 1 cm), above K_P r. Still open: see the module.
+    contact_observer_rad_s: 0.0             # rad/s, its bandwidth (6 tried; arm modes 16-19)
+    contact_observer_fraction: 0.9
+    contact_observer_limit_n: 6.0
+    contact_friction_coeff: 0.3             # the mission's tip-on-steel friction
     error_limit_m: [0.5, 0.5, 0.5]          # at most 4 N of P action per axis
     velocity_error_limit_m_s: [1.0, 1.0, 1.0]
     # |K_I sigma| bounds: lateral 6 N covers a 6 m/s wind (~3 N) or the 3.5 N spring end stop;

@@ -49,6 +49,26 @@ class PositionControlConfig:
         "in contact: push this hard along z_I on top of the PID (0: the paper's law)",
     )
     contact_force_ramp_s: float = positive("s", 10.0, "the push ramps in over this once in contact")
+    contact_observer_rad_s: float = param(
+        "rad/s",
+        0.0,
+        10.0,
+        "in contact: bandwidth of the external-force observer on the vehicle's momentum whose "
+        "change since the contact began is fed forward (0: off, the paper's law)",
+    )
+    contact_observer_fraction: float = param(
+        "-", 0.0, 0.95, "share of the change of the normal external force that is cancelled"
+    )
+    contact_observer_limit_n: float = param(
+        "N", 0.0, 20.0, "largest |normal feed-forward| of the contact observer"
+    )
+    contact_friction_coeff: float = param(
+        "-",
+        0.0,
+        1.0,
+        "with the observer: Coulomb coefficient of the friction feed-forward along the "
+        "planned sliding (0: none)",
+    )
     error_limit_m: Vec = positive("m", 5.0, "per-axis clamp of e_E before the gains", 3)
     velocity_error_limit_m_s: Vec = positive("m/s", 10.0, "per-axis clamp of the velocity error", 3)
     integral_limit_n: Vec = _nonneg("N", 50.0, "largest |K_P^I sigma| per axis (anti-windup)", 3)

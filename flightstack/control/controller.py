@@ -87,6 +87,7 @@ class VehicleController:
         self.attitude.state.reset()
         self.position.state.reset()
         self.position.contact_s = 0.0
+        self.position.obs_z = None
         self.saturated = False
 
     def step(
@@ -110,6 +111,9 @@ class VehicleController:
         f_R = self.position.force(
             R_W_R, ref.p_W_E, p_W_E, ref.v_W_R, v_W_R, ref.a_W_R, v_W_E_des, v_W_E, z_W_I
         )
+        if z_W_I is not None and self.position.p.observer_rad_s > 0.0:
+            # the observer's contact force acts at the tip: cancel its moment about O_R too
+            tau_R = tau_R - cross3(terms.p_R_E, R_W_R.T @ self.position.obs_ff_W)
         if self.params.rigid_body_feedforward:
             f_R, tau_R = self._add_rigid_body_ff(f_R, tau_R, R_W_R, ref, terms)
         wrench = np.concatenate((f_R, tau_R))
@@ -118,6 +122,8 @@ class VehicleController:
         unwind = out.saturated and self.params.conditional_integration
         self.attitude.integrate(dt_s, unwind)
         self.position.integrate(dt_s, ref.R_W_I, ref.in_contact, unwind)
+        if self.position.p.observer_rad_s > 0.0:
+            self.position.observe(dt_s, v_W_R, R_W_R @ out.achieved[:3])
         return ControlOut(wrench, out)
 
     def _add_rigid_body_ff(self, f_R, tau_R, R_W_R, ref: VehicleRef, terms: ArmTerms):
@@ -130,6 +136,7 @@ class VehicleController:
 
     def open_loop(self, R_W_ref: np.ndarray, q_arm: np.ndarray) -> ControlOut:
         """Emergency output without a state estimate (see the module); integrals frozen."""
+        self.position.obs_z = None  # the observer restarts with the closed loop
         terms = self.arm.get(q_arm)
         a_down = -self.params.emergency_descent_m_s2 * _Z
         i_force_W = self.position.p.ki_n_per_m_s * self.position.state.sigma_W
@@ -161,6 +168,7 @@ class VehicleController:
         vehicle does come down. Without one (``None``: too uncertain), the force is LAAS's
         emergency descent (:meth:`open_loop`), but at a closed-loop attitude, so the vehicle
         cannot tip over. Integrals frozen in both."""
+        self.position.obs_z = None  # the observer restarts with the closed loop
         terms = self.arm.get(q_arm)
         tau_R = self.attitude.torque(
             R_W_R, omega_R, ref.R_W_R, ref.omega_R, ref.domega_R, terms.g2_R(R_W_R), terms.M22_R

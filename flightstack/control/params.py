@@ -43,6 +43,10 @@ class PositionParams:
     derivative: str  # "vehicle" (displaced PD, the paper) or "end_effector" (comparison)
     contact_force_n: float = 0.0  # push along z_I in contact, on top of the PID
     contact_force_ramp_s: float = 1.0  # ... ramped in over this
+    observer_rad_s: float = 0.0  # in contact: external-force observer bandwidth (0: off)
+    observer_fraction: float = 1.0  # ... share of the normal force change cancelled
+    observer_limit_n: float = 0.0  # ... bound of the normal feed-forward
+    friction_coeff: float = 0.0  # ... Coulomb coefficient of the friction feed-forward
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,6 +95,10 @@ def control_params(cfg: Any) -> ControlParams:
             derivative=str(p.derivative_feedback),
             contact_force_n=float(p.contact_force_n),
             contact_force_ramp_s=float(p.contact_force_ramp_s),
+            observer_rad_s=float(p.contact_observer_rad_s),
+            observer_fraction=float(p.contact_observer_fraction),
+            observer_limit_n=float(p.contact_observer_limit_n),
+            friction_coeff=float(p.contact_friction_coeff),
         ),
         attitude=AttitudeParams(
             kp_nm_per_rad=_ro(a.kp_nm_per_rad),

@@ -19,6 +19,42 @@ lifts the probe off.
 With ~1.5 N the spring is compressed by a third of its stroke, which is the compliance left
 for disturbances (the displaced-PD stability argument is unchanged: a constant force).
 
+**The contact observer** (not in the paper; off, ``observer_rad_s`` = 0, as shipped): a
+first-order observer of the external force on the vehicle from its momentum (``m v_R``) and
+the force the allocation achieved, ``d = L (m v_R - z)``, ``z' = f_R,W - m g + d`` (the
+estimate follows the true force through ``L / (s + L)``). Out of contact it only watches. In
+contact the share ``observer_fraction`` (a) of the change of its component along ``z_I``
+since the first cycle in contact is cancelled (ramped in with the push, bounded): what was
+there before (the mean wind, the model errors) the integral already holds. With it, a
+Coulomb feed-forward ``mu |dn|`` along the planned sliding (the vehicle's nominal velocity
+projected on the surface), and, in :class:`~.controller.VehicleController`, the moment of
+that force at the tip (friction at 0.6 m from O_R is a yaw torque the soft yaw loop would
+otherwise take from degrees of error: the "stick-slip at the pass corners" of the check).
+
+What ``wind_6mps`` taught (issue 10), and why this is only a part of the answer:
+
+- along the normal the displaced PID does not see a disturbance in contact: the tip rests on
+  the surface, so a gust moves the vehicle (through the arm and the holder spring) but not
+  ``e_E``; the contact force takes the whole gust (2.6 N mean, ~0.9 N std, 1 s), and the
+  normal integral is stopped by the dead zone (and would act through the spring at
+  ``k_spring / K_I`` = 37 s anyway);
+- on the convex pipe the surface's reaction turns with the contact point: a push ``F`` on a
+  radius ``r`` pushes the tip further along the surface with ``F / r`` per metre, a negative
+  stiffness against ``K_P`` (8 N/m): above ``K_P r`` = 1.6 N on the 0.2 m pipe the tip slides
+  around the pipe (SITL, wind: 40-50 deg off the normal at 2-3.8 N of gust-driven push);
+  cancelling the tangential reaction with the observer instead closes a loop through the
+  arm's soft in-plane direction (the check diverges): only the normal is cancelled;
+- with a share ``a`` cancelled the vehicle balances when ``(1 - a)`` of the contact force
+  equals the PID's push: ``F ~ K_P x depth / (1 - a)`` (0.6 N at a = 0.9, under ``K_P r``:
+  the planner's check passes), but a gust still reaches the contact force by
+  ``beta / (1 + beta)``, ``beta = k_spring (1 - a) / K_P`` (65 % at 0.9): only ``a -> 1``
+  (the holder regulated at the planned depth) rejects it, and that pushes the spring's 2 N;
+- in free flight the gusts move the tip by centimetres (``K_P`` 8 N/m), so the approach
+  touches the pipe early and off its planned point: contact-only measures cannot fix that.
+
+The elastic-joint condition is not touched: the feedback on the tip is still ``K_P`` only; the
+observer closes on the vehicle's own velocity (collocated), below the arm's modes.
+
 ``sigma`` integrates with the dead zone of :mod:`.integral` in the interaction frame. Errors
 are clamped per axis before the gains (as LAAS's nhfc does), the integral is bounded per axis,
 and while the allocation saturates it may only unwind. Gains act on the axes of W; the result
@@ -27,6 +63,7 @@ is expressed in the body frame with the *measured* attitude, as in the paper.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,6 +71,8 @@ import numpy as np
 from .integral import dead_zone_rate, integrate_clamped
 from .params import PositionParams
 from .small import clamp
+
+_V_EPS2 = 0.002**2  # (m/s)^2: friction regularised below 2 mm/s of planned sliding
 
 
 @dataclass
@@ -59,6 +98,10 @@ class PositionLaw:
         self.g1_W = np.array(g1_W, dtype=float)  # gravity compensation, q-independent
         self.state = PositionState()
         self.contact_s = 0.0  # time in contact, for the push's ramp
+        self.obs_z = None  # observer's momentum integral (m v, W); None: start afresh
+        self.obs_d_W = np.zeros(3)  # external force estimate (N, W)
+        self.obs_d0_W = np.zeros(3)  # ... at the first cycle in contact
+        self.obs_ff_W = np.zeros(3)  # last feed-forward (N, W), subtracted from f_W
         self.use_ee_derivative = False
         self.select_derivative(params.derivative)
 
@@ -101,11 +144,37 @@ class PositionLaw:
             + p.kp_n_per_m * e
             + p.ki_n_per_m_s * s.sigma_W
         )
-        if z_W_I is not None and p.contact_force_n > 0.0:
+        if z_W_I is not None and (p.contact_force_n > 0.0 or p.observer_rad_s > 0.0):
             x = min(1.0, self.contact_s / p.contact_force_ramp_s)
             ramp = x * x * (3.0 - 2.0 * x)  # smoothstep: no jerk step for the elastic arm
-            f_W = f_W + (ramp * p.contact_force_n) * z_W_I
+            if p.contact_force_n > 0.0:
+                f_W = f_W + (ramp * p.contact_force_n) * z_W_I
+            if p.observer_rad_s > 0.0:
+                if self.contact_s == 0.0:
+                    self.obs_d0_W = self.obs_d_W.copy()
+                # the change along the normal: the surface's reaction and the gusts
+                dn = ramp * float((self.obs_d_W - self.obs_d0_W) @ z_W_I)
+                lim = p.observer_limit_n
+                ff_n = min(max(p.observer_fraction * dn, -lim), lim)
+                ff = ff_n * z_W_I
+                if p.friction_coeff > 0.0 and dn < 0.0:
+                    # Coulomb friction against the planned sliding (regularised as the plant's)
+                    v_t = v_W_R_ref - float(v_W_R_ref @ z_W_I) * z_W_I
+                    k = p.friction_coeff * dn / math.sqrt(float(v_t @ v_t) + _V_EPS2)
+                    ff = ff + k * v_t
+                self.obs_ff_W = ff
+                f_W = f_W - ff
         return R_W_R.T @ f_W
+
+    def observe(self, dt_s: float, v_W_R: np.ndarray, f_W_applied: np.ndarray) -> None:
+        """Advance the external-force observer (see the module) with the measured velocity
+        and the force (N, W, gravity excluded) this cycle's allocation achieved."""
+        mv = self.m11_kg * v_W_R
+        if self.obs_z is None:
+            self.obs_z = mv.copy()
+        d = self.p.observer_rad_s * (mv - self.obs_z)
+        self.obs_d_W = d
+        self.obs_z = self.obs_z + dt_s * (f_W_applied - self.g1_W + d)
 
     def integrate(
         self, dt_s: float, R_W_I: np.ndarray, in_contact: bool, unwind_only: bool

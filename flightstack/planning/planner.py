@@ -191,7 +191,8 @@ class Planner:
         """The steady push of the displaced PID: ``K_P`` along the normal on the depth error
         (the dead zone stops the normal integral) plus the controller's contact force
         feed-forward (ramped in over the planned depth, as the controller ramps it over the
-        push), against the preloaded spring."""
+        push), against the preloaded spring; with the contact observer both are amplified
+        (see :mod:`flightstack.control.position`)."""
         pos = self.params.position
         kp = np.asarray(pos.kp_n_per_m)
         k_n = (n_in * n_in) @ kp
@@ -200,6 +201,22 @@ class Planner:
         x = np.clip(depth / self.depth, 0.0, 1.0) if self.depth > 0.0 else (depth > 0.0) * 1.0
         ramp = x * x * (3.0 - 2.0 * x)  # smoothstep, as the controller's
         push = np.where(depth > 0.0, k_n * depth + pos.contact_force_n * ramp, 0.0)
+        if pos.observer_rad_s > 0.0:
+            # The contact observer cancels a share a of the normal force change: the vehicle
+            # is in balance when the remaining (1 - a) of the contact force equals the PID's
+            # push, i.e. push and normal stiffness act 1 / (1 - a) times larger. That steady
+            # force is ramped in whole along the push (smootherstep): the elastic compensation
+            # of the joints follows the expected force, and the kinks of K_P x depth at the
+            # surface and of the spring at its preload, 10 times larger, would be jerk steps.
+            gain = 1.0 / (1.0 - pos.observer_fraction)
+            kg = gain * k_n
+            full = gain * (k_n * self.depth + pos.contact_force_n)
+            c = np.maximum(full - m.spring_preload_n, 0.0) / (kg + m.spring_stiffness_n_per_m)
+            f_full = np.where(
+                full > m.spring_preload_n, m.spring_preload_n + m.spring_stiffness_n_per_m * c, full
+            )
+            ramp2 = x * x * x * (10.0 + x * (6.0 * x - 15.0))
+            return np.where(depth > 0.0, f_full * ramp2, 0.0)
         c = np.maximum(push - m.spring_preload_n, 0.0) / (k_n + m.spring_stiffness_n_per_m)
         return np.where(
             push > m.spring_preload_n, m.spring_preload_n + m.spring_stiffness_n_per_m * c, push

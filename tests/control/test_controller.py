@@ -148,3 +148,36 @@ def test_the_contact_push_ramps_in_along_the_normal_and_is_off_by_default(model,
     out = _step(ctl, model, free, p_E).wrench[0] - f_free  # out of contact: gone, ramp restarts
     assert out == pytest.approx(0.0, abs=1e-6)
     assert ctl.position.contact_s == 0.0
+
+
+def test_the_contact_observer_is_off_as_shipped_and_cancels_the_normal_change_in_contact(
+    model, params
+):
+    """``control.position.contact_observer_*``: the observer follows a constant external
+    force on the vehicle; in contact, the share ``fraction`` of its change along ``z_I`` since
+    the first cycle in contact is cancelled (ramped in), nothing out of contact."""
+    assert params.position.observer_rad_s == 0.0
+    p = replace(params, position=replace(params.position, observer_rad_s=6.0,
+                                         observer_fraction=0.9, observer_limit_n=6.0,
+                                         friction_coeff=0.0))  # fmt: skip
+    ctl = VehicleController(model, p)
+    law = ctl.position
+    dt, m = 0.002, ctl.mass_kg
+    # a free mass at rest with the weight achieved and 1 N external along -x: v grows
+    v = np.zeros(3)
+    d_true = np.array([-1.0, 0.0, 0.0])
+    for _ in range(1500):  # 3 s, 18 time constants
+        law.observe(dt, v, ctl.g1_W)
+        v = v + dt * d_true / m
+    np.testing.assert_allclose(law.obs_d_W, d_true, atol=1e-3)
+    # in contact from here: the change since the first cycle in contact is cancelled
+    p_E = _tip(model)
+    R_W_I = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # z_I = +x_W
+    touch = replace(_ref(model, p_E), in_contact=True, R_W_I=R_W_I)
+    before = law.obs_d_W.copy()
+    _step(ctl, model, touch, p_E)  # latches the estimate, then observes this cycle
+    np.testing.assert_allclose(law.obs_d0_W, before, atol=1e-12)
+    law.contact_s = 10.0  # past the ramp
+    law.obs_d_W = law.obs_d0_W + np.array([-2.0, 0.5, 0.0])  # the surface pushes back 2 N
+    law.force(np.eye(3), p_E, p_E, Z3, Z3, Z3, z_W_I=R_W_I[:, 2])
+    np.testing.assert_allclose(law.obs_ff_W, [-1.8, 0.0, 0.0], atol=1e-12)  # normal only
