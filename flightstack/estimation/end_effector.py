@@ -27,8 +27,13 @@ MoCap noise + the vehicle's position and lever-arm attitude uncertainty, a Mahal
 and a size limit (glitches). The same for ``phi_E``.
 
 Joints. ``q_arm = J_AM q_motor`` (zero stretched down); FK and its Jacobian are evaluated once
-per arm sample (100-200 Hz, ~50 µs) and extrapolated to any time with the joint rates, at
-most ``arm_extrapolation_max_s`` (first order: ~30 µm for 1 rad/s over 10 ms).
+per arm sample (100-200 Hz) and extrapolated to any time with the joint rates, at most
+``arm_extrapolation_max_s`` (first order: ~30 µm for 1 rad/s over 10 ms).
+
+Cost. Everything here works on 3-vectors and one rotation, where a numpy call costs more
+than the arithmetic: the kinematics (:class:`_ArmKinematics`, the formulas of
+:mod:`flightstack.model.arm` in plain floats, tested equal to it), the correction and the
+1 kHz output are plain Python floats.
 """
 
 from __future__ import annotations
@@ -42,7 +47,7 @@ from ..config.estimation import EndEffectorConfig
 from ..model import arm
 from ..model.robot_model import RobotModel
 from .health import Flag
-from .quat_batch import exp_small_into, log_into, mul_into, rot_to_quat_into
+from .quat_batch import rot_rows_to_quat
 
 FUSED, GATED, NO_ARM, NO_VEHICLE, INVALID = range(5)
 
@@ -56,98 +61,134 @@ class EeEstimate:
     mocap_age_s: float  # inf before the first fused pose
 
 
+class _ArmKinematics:
+    """:func:`~flightstack.model.arm.arm_transforms` and :func:`~flightstack.model.arm.
+    arm_jacobian_R` of the model's arm, in plain floats (the same products, ~10x cheaper
+    than 4x4 numpy matrices at this size)."""
+
+    def __init__(self, model: RobotModel):
+        T = model.T_R_B
+        self.R_R_B = tuple(tuple(r) for r in T[:3, :3].tolist())
+        self.p_R_B = tuple(T[:3, 3].tolist())
+        self.dh = [tuple(row) for row in model.dh.tolist()]  # a, alpha, d, theta offset
+        self.J_AM = tuple(tuple(r) for r in model.J_AM.tolist())
+        self.tool_m = float(model.tool_length_m)
+        self.R_J2_E = tuple(tuple(r) for r in arm.R_J2_E.tolist())
+
+    def joints(self, v_motor: list[float]) -> tuple[float, float]:
+        """``J_AM @ v_motor`` (also for positions, both zero stretched down)."""
+        (a, b), (c, d) = self.J_AM
+        m0, m1 = v_motor
+        return (a * m0 + b * m1, c * m0 + d * m1)
+
+    def tip(self, q_arm, v_arm):
+        """``(p_R_E, q_R_E, twist)``: the tip in R and its velocity relative to R
+        ``[v_E; omega_E] = J_A v_arm`` (in R), as tuples."""
+        R, p = self.R_R_B, self.p_R_B
+        z0, o0 = (R[0][2], R[1][2], R[2][2]), p
+        for i in range(2):
+            a, alpha, d, off = self.dh[i]
+            th = q_arm[i] + off
+            ct, st, ca, sa = math.cos(th), math.sin(th), math.cos(alpha), math.sin(alpha)
+            R, p = _compose(
+                R,
+                p,
+                ((ct, -st * ca, st * sa), (st, ct * ca, -ct * sa), (0.0, sa, ca)),
+                (a * ct, a * st, d),
+            )
+            if i == 0:
+                z1, o1 = (R[0][2], R[1][2], R[2][2]), p
+        R, p = _compose(R, p, self.R_J2_E, (self.tool_m, 0.0, 0.0))
+        # geometric Jacobian: joint i turns about z of the frame before it
+        w0, w1 = v_arm
+        ex, ey, ez = p
+        u0, u1 = (
+            _cross(z0, (ex - o0[0], ey - o0[1], ez - o0[2])),
+            _cross(z1, (ex - o1[0], ey - o1[1], ez - o1[2])),
+        )
+        twist = (
+            u0[0] * w0 + u1[0] * w1,
+            u0[1] * w0 + u1[1] * w1,
+            u0[2] * w0 + u1[2] * w1,
+            z0[0] * w0 + z1[0] * w1,
+            z0[1] * w0 + z1[1] * w1,
+            z0[2] * w0 + z1[2] * w1,
+        )
+        return p, rot_rows_to_quat(R), twist
+
+
 class _ArmRing:
     """Recent arm samples with their kinematics, for the tip at any recent time."""
 
     def __init__(self, capacity: int):
         self.capacity = capacity
-        self.t_s = np.full(capacity, -math.inf)
-        self.v_arm = np.zeros((capacity, 2))
-        self.p_R_E = np.zeros((capacity, 3))
-        self.q_R_E = np.zeros((capacity, 4))
-        self.J = np.zeros((capacity, 6, 2))  # [v_E; omega_E] (R) per joint rate
-        self.twist = np.zeros((capacity, 6))  # J @ v_arm: [v_E; omega_E] relative to R, in R
-        # the same in plain floats, for the 1 kHz output (numpy's per-call cost dominates)
-        self.fast: list[tuple] = [((0.0,) * 3, (1.0, 0.0, 0.0, 0.0), (0.0,) * 6)] * capacity
+        self.t_s = [-math.inf] * capacity
+        # per sample: p_R_E (3), q_R_E (4), twist [v_E; omega_E] relative to R, in R (6)
+        self.tip: list[tuple] = [((0.0,) * 3, (1.0, 0.0, 0.0, 0.0), (0.0,) * 6)] * capacity
         self.head = -1
 
-    def push(self, t_s, v_arm, p_R_E, q_R_E, J) -> None:
+    def push(self, t_s: float, tip: tuple) -> None:
         self.head += 1
         i = self.head % self.capacity
-        self.t_s[i], self.v_arm[i], self.p_R_E[i], self.q_R_E[i], self.J[i] = (
-            t_s,
-            v_arm,
-            p_R_E,
-            q_R_E,
-            J,
-        )
-        np.matmul(self.J[i], self.v_arm[i], out=self.twist[i])
-        self.fast[i] = (
-            tuple(self.p_R_E[i].tolist()),
-            tuple(self.q_R_E[i].tolist()),
-            tuple(self.twist[i].tolist()),
-        )
+        self.t_s[i] = t_s
+        self.tip[i] = tip
 
     def at_or_before(self, t_s: float) -> int | None:
         """Ring index of the newest sample taken at or before ``t_s`` (or the oldest held)."""
         if self.head < 0:
             return None
-        for s in range(self.head, max(self.head - self.capacity, -1), -1):
-            i = s % self.capacity
-            if self.t_s[i] <= t_s:
+        ts, cap = self.t_s, self.capacity
+        for s in range(self.head, max(self.head - cap, -1), -1):
+            i = s % cap
+            if ts[i] <= t_s:
                 return i
-        return (self.head + 1) % self.capacity if self.head >= self.capacity else 0
+        return (self.head + 1) % cap if self.head >= cap else 0
 
 
 class EndEffectorEstimator:
     def __init__(self, model: RobotModel, cfg: EndEffectorConfig):
         self.model = model
         self.cfg = cfg
+        self._kin = _ArmKinematics(model)
         self._arm = _ArmRing(64)
         self.t_arm_s = -math.inf
-        self.d_R = np.zeros(3)  # tip offset (m, R)
-        self.s_d = np.zeros(3)  # its variance per axis
-        self.phi_E = np.zeros(3)  # orientation offset (rad, E)
-        self.s_phi = np.zeros(3)
-        self.d_rate_R = np.zeros(3)  # d_R's rate (m/s, R), low-passed
+        # the offsets' filter, per axis in plain floats
+        self.d_R = [0.0, 0.0, 0.0]  # tip offset (m, R)
+        self.s_d = [0.0, 0.0, 0.0]  # its variance per axis
+        self.phi_E = [0.0, 0.0, 0.0]  # orientation offset (rad, E)
+        self.s_phi = [0.0, 0.0, 0.0]
+        self.d_rate_R = [0.0, 0.0, 0.0]  # d_R's rate (m/s, R), low-passed
         self.initialised = False
         self.t_fused_s = -math.inf
         self.fused = 0
         self.gated = 0
         self.last_rejected = False
-        self._qtmp = np.zeros(4)
-        self._R = np.eye(3)
-        self._phi_key: list[float] = [0.0, 0.0, 0.0]
-        self._phi_q = (1.0, 0.0, 0.0, 0.0)
+        self._phi_q = (1.0, 0.0, 0.0, 0.0)  # exp(phi_E), kept with phi_E
 
     # ---- inputs ----------------------------------------------------------------------------
 
     def arm_sample(self, t_s: float, q_motor: np.ndarray, v_motor: np.ndarray) -> bool:
         """One arm state (motor side); False if not finite (ignored)."""
-        if not (np.isfinite(q_motor).all() and np.isfinite(v_motor).all()):
+        q_m, v_m = q_motor.tolist(), v_motor.tolist()
+        if not all(map(math.isfinite, q_m + v_m)):
             return False
-        m = self.model
-        q_arm = arm.joint_pos_from_motor(m, q_motor)
-        v_arm = arm.joint_vel_from_motor(m, v_motor)
-        T = arm.arm_transforms(m, q_arm)
-        J = arm.arm_jacobian_R(m, q_arm)
-        self._arm.push(t_s, v_arm, T[-1][:3, 3], rot_to_quat_into(T[-1][:3, :3], self._qtmp), J)
+        kin = self._kin
+        self._arm.push(t_s, kin.tip(kin.joints(q_m), kin.joints(v_m)))
         self.t_arm_s = t_s
         return True
 
-    def _tip_R(self, t_s: float, p_out: np.ndarray, q_out: np.ndarray) -> np.ndarray | None:
-        """Nominal ``(p_R_E, q_R_E)`` at ``t_s`` into the outputs; returns the tip velocity
-        relative to R (in R), or None without arm samples."""
-        i = self._arm.at_or_before(t_s)
+    def _tip_R(self, t_s: float):
+        """Nominal ``(p_R_E, q_R_E, twist)`` at ``t_s`` (tuples; the twist relative to R, in
+        R), or None without arm samples."""
+        r = self._arm
+        i = r.at_or_before(t_s)
         if i is None:
             return None
-        r = self._arm
         h = min(max(t_s - r.t_s[i], 0.0), self.cfg.arm_extrapolation_max_s)
-        twist = r.twist[i]  # [v_E; omega_E] in R
-        np.multiply(twist[:3], h, out=p_out)
-        p_out += r.p_R_E[i]
-        mul_into(exp_small_into(twist[3:] * h, self._qtmp), r.q_R_E[i], q_out)
-        return twist
+        (px, py, pz), q_RE, twist = r.tip[i]
+        tvx, tvy, tvz, twx, twy, twz = twist
+        p = (tvx * h + px, tvy * h + py, tvz * h + pz)
+        return p, _qmul(_qexp(twx * h, twy * h, twz * h), q_RE), twist
 
     # ---- correction ------------------------------------------------------------------------
 
@@ -162,57 +203,61 @@ class EndEffectorEstimator:
     ) -> int:
         """Fuse the end-effector pose captured at ``t_capture_s``; ``x_vehicle`` is the
         vehicle's nominal state at that time (None if unknown), the variances its pose's."""
-        if not (np.isfinite(p_W_E).all() and np.isfinite(q_W_E).all()):
+        p_meas, q_meas = p_W_E.tolist(), q_W_E.tolist()
+        if not all(map(math.isfinite, p_meas + q_meas)):
             return INVALID
         if x_vehicle is None:
             return NO_VEHICLE
-        p_R_E, q_R_E = np.empty(3), np.empty(4)
-        if self._tip_R(t_capture_s, p_R_E, q_R_E) is None:
+        tip = self._tip_R(t_capture_s)
+        if tip is None:
             return NO_ARM
+        (px, py, pz), q_R_E, _ = tip
         cfg = self.cfg
         X = x_vehicle.tolist()
         q_WR = X[6:10]
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rot(q_WR)
-        ex, ey, ez = (a - b for a, b in zip(p_W_E.tolist(), X[0:3], strict=True))
-        px, py, pz = p_R_E.tolist()
-        y_d = np.array(  # R_W_R^T (p_W_E - p_W_R) - p_R_E
-            (
-                r00 * ex + r10 * ey + r20 * ez - px,
-                r01 * ex + r11 * ey + r21 * ez - py,
-                r02 * ex + r12 * ey + r22 * ez - pz,
-            )
+        ex, ey, ez = (a - b for a, b in zip(p_meas, X[0:3], strict=True))
+        y_d = (  # R_W_R^T (p_W_E - p_W_R) - p_R_E
+            r00 * ex + r10 * ey + r20 * ez - px,
+            r01 * ex + r11 * ey + r21 * ez - py,
+            r02 * ex + r12 * ey + r22 * ez - pz,
         )
-        qw, qx, qy, qz = _qmul(q_WR, q_R_E.tolist())  # the nominal q_W_E
-        n = math.sqrt(sum(c * c for c in q_W_E.tolist()))
-        q_rel = _qmul((qw, -qx, -qy, -qz), [c / n for c in q_W_E.tolist()])
-        y_phi = log_into(np.array(q_rel), np.empty(3))
-        lever2 = float(p_R_E @ p_R_E)
+        qw, qx, qy, qz = _qmul(q_WR, q_R_E)  # the nominal q_W_E
+        n = math.sqrt(sum(c * c for c in q_meas))
+        y_phi = _qlog(_qmul((qw, -qx, -qy, -qz), [c / n for c in q_meas]))
+        lever2 = px * px + py * py + pz * pz
         r_d = cfg.position_std_m**2 + pos_var_m2 + lever2 * att_var_rad2
         r_phi = cfg.attitude_std_rad**2 + att_var_rad2
-        if float(np.max(np.abs(y_d))) > cfg.deflection_max_m:
+        if max(map(abs, y_d)) > cfg.deflection_max_m:
             return self._reject()
         if not self.initialised:
-            self.d_R[:], self.s_d[:] = y_d, r_d
-            self.phi_E[:], self.s_phi[:] = y_phi, r_phi
-            self.d_rate_R[:] = 0.0
+            self.d_R, self.s_d = list(y_d), [r_d] * 3
+            self.phi_E, self.s_phi = list(y_phi), [r_phi] * 3
+            self._phi_q = _qexp(*y_phi)
+            self.d_rate_R = [0.0, 0.0, 0.0]
             self.initialised = True
             return self._accept(t_capture_s)
         age = max(t_capture_s - self.t_fused_s, 0.0)
-        s_d = self.s_d + cfg.deflection_walk_m_sqrt_s**2 * age
-        s_phi = self.s_phi + cfg.rotation_walk_rad_sqrt_s**2 * age
-        e_d = y_d - self.d_R
-        if float(np.sum(e_d**2 / (s_d + r_d))) > cfg.gate_chi2:
+        walk_d = cfg.deflection_walk_m_sqrt_s**2 * age
+        walk_phi = cfg.rotation_walk_rad_sqrt_s**2 * age
+        s_d = [v + walk_d for v in self.s_d]
+        s_phi = [v + walk_phi for v in self.s_phi]
+        e_d = [y - d for y, d in zip(y_d, self.d_R, strict=True)]
+        if sum(e * e / (s + r_d) for e, s in zip(e_d, s_d, strict=True)) > cfg.gate_chi2:
             return self._reject()
-        k = s_d / (s_d + r_d)
-        step = k * e_d
-        self.d_R += step
-        self.s_d[:] = (1.0 - k) * s_d
+        k = [s / (s + r_d) for s in s_d]
+        step = [ki * e for ki, e in zip(k, e_d, strict=True)]
+        self.d_R = [d + st for d, st in zip(self.d_R, step, strict=True)]
+        self.s_d = [(1.0 - ki) * s for ki, s in zip(k, s_d, strict=True)]
         if age > 0.0:  # a late pose (captured before the last fused one) says nothing of it
             a = age / (cfg.deflection_rate_tau_s + age)
-            self.d_rate_R += a * (step / age - self.d_rate_R)
-        k = s_phi / (s_phi + r_phi)
-        self.phi_E += k * (y_phi - self.phi_E)
-        self.s_phi[:] = (1.0 - k) * s_phi
+            self.d_rate_R = [
+                dr + a * (st / age - dr) for dr, st in zip(self.d_rate_R, step, strict=True)
+            ]
+        k = [s / (s + r_phi) for s in s_phi]
+        self.phi_E = [ph + ki * (y - ph) for ph, ki, y in zip(self.phi_E, k, y_phi, strict=True)]
+        self.s_phi = [(1.0 - ki) * s for ki, s in zip(k, s_phi, strict=True)]
+        self._phi_q = _qexp(*self.phi_E)
         return self._accept(t_capture_s)
 
     def _accept(self, t_capture_s: float) -> int:
@@ -229,7 +274,16 @@ class EndEffectorEstimator:
     # ---- output ----------------------------------------------------------------------------
 
     def estimate(self, t_s: float, x_vehicle: np.ndarray, omega_R: np.ndarray) -> EeEstimate | None:
-        """The tip at ``t_s`` from the vehicle state then; None without arm samples.
+        """The tip at ``t_s`` from the vehicle state then; None without arm samples."""
+        est = self.estimate_floats(t_s, x_vehicle.tolist(), omega_R.tolist())
+        if est is None:
+            return None
+        p, q, v, d_W, age = est
+        return EeEstimate(np.array(p), np.array(q), np.array(v), np.array(d_W), age)
+
+    def estimate_floats(self, t_s: float, X: list[float], omega_R) -> tuple | None:
+        """:meth:`estimate` from the vehicle state ``X`` (16 floats) and ``omega_R`` (3), as
+        tuples ``(p_W_E, q_W_E, v_W_E, deflection_W, mocap_age_s)``.
 
         Plain floats throughout (3-vectors and one rotation: numpy's per-call cost would be
         most of the 1 kHz budget); the same formulas as :meth:`_tip_R` and the module doc."""
@@ -237,26 +291,24 @@ class EndEffectorEstimator:
         i = r.at_or_before(t_s)
         if i is None:
             return None
-        h = min(max(t_s - float(r.t_s[i]), 0.0), self.cfg.arm_extrapolation_max_s)
-        (px, py, pz), q_RE, (tvx, tvy, tvz, twx, twy, twz) = r.fast[i]
+        h = min(max(t_s - r.t_s[i], 0.0), self.cfg.arm_extrapolation_max_s)
+        (px, py, pz), q_RE, (tvx, tvy, tvz, twx, twy, twz) = r.tip[i]
         # nominal tip in R, extrapolated with the joint rates, plus the estimated offset
-        dx, dy, dz = self.d_R.tolist()
+        dx, dy, dz = self.d_R
         rx, ry, rz = px + tvx * h + dx, py + tvy * h + dy, pz + tvz * h + dz
-        X = x_vehicle.tolist()
         q_WR = X[6:10]
-        R = _rot(q_WR)
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rot(q_WR)
         p = (
             X[0] + r00 * rx + r01 * ry + r02 * rz,
             X[1] + r10 * rx + r11 * ry + r12 * rz,
             X[2] + r20 * rx + r21 * ry + r22 * rz,
         )
-        q = _qmul(_qmul(q_WR, _qmul(_qexp(twx * h, twy * h, twz * h), q_RE)), self._q_phi())
+        q = _qmul(_qmul(q_WR, _qmul(_qexp(twx * h, twy * h, twz * h), q_RE)), self._phi_q)
         n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
         if q[0] < 0.0:
             n = -n
-        wx, wy, wz = omega_R.tolist()
-        ddx, ddy, ddz = self.d_rate_R.tolist()
+        wx, wy, wz = omega_R
+        ddx, ddy, ddz = self.d_rate_R
         ux = wy * rz - wz * ry + tvx + ddx  # omega x r + J_A v_arm + d_R_dot, in R
         uy = wz * rx - wx * rz + tvy + ddy
         uz = wx * ry - wy * rx + tvz + ddz
@@ -270,34 +322,30 @@ class EndEffectorEstimator:
             r10 * dx + r11 * dy + r12 * dz,
             r20 * dx + r21 * dy + r22 * dz,
         )
-        return EeEstimate(
-            np.array(p),
-            np.array((q[0] / n, q[1] / n, q[2] / n, q[3] / n)),
-            np.array(v),
-            np.array(d_W),
-            t_s - self.t_fused_s,
-        )
-
-    def _q_phi(self) -> tuple[float, float, float, float]:
-        """``exp(phi_E)``, recomputed only when ``phi_E`` changed (at a fused pose)."""
-        key = self.phi_E.tolist()
-        if key != self._phi_key:
-            self._phi_key = key
-            self._phi_q = _qexp(*key)
-        return self._phi_q
+        return p, (q[0] / n, q[1] / n, q[2] / n, q[3] / n), v, d_W, t_s - self.t_fused_s
 
     def flags(self, t_now_s: float) -> Flag:
         """End-effector status bits at ``t_now_s`` (see :mod:`.health`)."""
-        f = Flag(0)
+        return Flag(self.flag_bits(t_now_s))
+
+    def flag_bits(self, t_now_s: float) -> int:
+        """:meth:`flags` as a plain int (cheaper at 1 kHz than the enum's operators)."""
+        f = 0
         if not self.initialised:
-            f |= Flag.EE_NOT_INITIALISED
+            f |= _EE_NOT_INITIALISED
         elif t_now_s - self.t_fused_s > self.cfg.stale_s:
-            f |= Flag.EE_STALE
+            f |= _EE_STALE
         if self.last_rejected:
-            f |= Flag.EE_REJECTED
+            f |= _EE_REJECTED
         if t_now_s - self.t_arm_s > self.cfg.arm_stale_s:
-            f |= Flag.ARM_STALE
+            f |= _ARM_STALE
         return f
+
+
+_EE_NOT_INITIALISED = int(Flag.EE_NOT_INITIALISED)
+_EE_STALE = int(Flag.EE_STALE)
+_EE_REJECTED = int(Flag.EE_REJECTED)
+_ARM_STALE = int(Flag.ARM_STALE)
 
 
 # ---- one quaternion / rotation in plain floats (tuples), for the 1 kHz output -------------
@@ -312,6 +360,42 @@ def _qmul(p, q) -> tuple[float, float, float, float]:
         pw * qy - px * qz + py * qw + pz * qx,
         pw * qz + px * qy - py * qx + pz * qw,
     )
+
+
+def _qlog(q) -> tuple[float, float, float]:
+    """As :func:`.quat_batch.log_into`."""
+    w, x, y, z = q
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    n = math.sqrt(x * x + y * y + z * z)
+    k = 2.0 * math.atan2(n, w) / n if n > 1e-12 else 2.0 / max(w, 1e-300)
+    return (k * x, k * y, k * z)
+
+
+def _compose(R1, p1, R2, p2):
+    """``(R1 R2, R1 p2 + p1)``: two rigid transforms chained, rotations as rows."""
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = R1
+    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = R2
+    x, y, z = p2
+    return (
+        (
+            (a00 * b00 + a01 * b10 + a02 * b20, a00 * b01 + a01 * b11 + a02 * b21,
+             a00 * b02 + a01 * b12 + a02 * b22),
+            (a10 * b00 + a11 * b10 + a12 * b20, a10 * b01 + a11 * b11 + a12 * b21,
+             a10 * b02 + a11 * b12 + a12 * b22),
+            (a20 * b00 + a21 * b10 + a22 * b20, a20 * b01 + a21 * b11 + a22 * b21,
+             a20 * b02 + a21 * b12 + a22 * b22),
+        ),
+        (
+            a00 * x + a01 * y + a02 * z + p1[0],
+            a10 * x + a11 * y + a12 * z + p1[1],
+            a20 * x + a21 * y + a22 * z + p1[2],
+        ),
+    )  # fmt: skip
+
+
+def _cross(a, b) -> tuple[float, float, float]:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 def _qexp(x: float, y: float, z: float) -> tuple[float, float, float, float]:

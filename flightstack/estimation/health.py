@@ -72,12 +72,15 @@ FATAL = Flag.NOT_INITIALISED | Flag.NAN_RESET
 LEVEL_OK, LEVEL_DEGRADED, LEVEL_FAILED = 0, 1, 2  # as ComponentHealth.OK/DEGRADED/FAILED
 
 
+_UNHEALTHY_BITS, _FATAL_BITS = int(UNHEALTHY), int(FATAL)  # plain ints: cheap at 1 kHz
+
+
 def is_healthy(flags: int) -> bool:
-    return not (flags & UNHEALTHY)
+    return not (flags & _UNHEALTHY_BITS)
 
 
 def level(flags: int) -> int:
-    if flags & FATAL:
+    if flags & _FATAL_BITS:
         return LEVEL_FAILED
     return LEVEL_DEGRADED if flags else LEVEL_OK
 

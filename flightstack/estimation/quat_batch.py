@@ -223,7 +223,13 @@ def conj_mul_into(p: np.ndarray, q: np.ndarray, out: np.ndarray) -> np.ndarray:
 def rot_to_quat_into(R: np.ndarray, out: np.ndarray) -> np.ndarray:
     """Unit quaternion (``w >= 0``) of one rotation matrix, Shepperd's method in plain floats
     (as ``so3.rot_to_quat``: the largest squared component is the pivot)."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    out[0], out[1], out[2], out[3] = rot_rows_to_quat(R.tolist())
+    return out
+
+
+def rot_rows_to_quat(R) -> tuple[float, float, float, float]:
+    """:func:`rot_to_quat_into` of a rotation given as three rows of plain floats."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
     tr = r00 + r11 + r22
     k = max(range(4), key=(tr, r00, r11, r22).__getitem__)
     pivot = (tr, r00, r11, r22)[k]
@@ -236,5 +242,8 @@ def rot_to_quat_into(R: np.ndarray, out: np.ndarray) -> np.ndarray:
         q = ((r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s)
     else:
         q = ((r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s)
-    out[0], out[1], out[2], out[3] = q
-    return normalize_into(out)
+    w, x, y, z = q  # normalised, w >= 0 (as normalize_into)
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0.0:
+        n = -n
+    return (w / n, x / n, y / n, z / n)

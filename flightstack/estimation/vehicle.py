@@ -111,16 +111,19 @@ class VehicleEstimator:
             h.attitude_std_max_rad**2,
         )
         self._linear = mc.late_fusion == "linear"
+        self._P_diag = self.ukf.P.reshape(-1)[:: L.N_ERROR + 1]  # a view: P's diagonal
         self.counters = Counters()
         self.initialised = False
         self.t_s = -math.inf  # time of the newest IMU sample
         self.t_pose_s = -math.inf  # capture time of the newest fused pose
         self.updates_since_init = 0
         self.consecutive_rejects = 0
-        self.sticky = Flag(0)  # NAN_RESET, IMU_GAP, MOCAP_REJECTED, MOCAP_TOO_LATE
+        self.sticky = 0  # bits NAN_RESET, IMU_GAP, MOCAP_REJECTED, MOCAP_TOO_LATE (an int)
         self.last_reset_reason = ""
         self._gyro = np.zeros(3)  # newest IMU sample
         self._acc = np.zeros(3)
+        self._gyro_l = [0.0, 0.0, 0.0]  # the same as plain floats
+        self._acc_l = [0.0, 0.0, 0.0]
         self._have_sample = False
         self._u_gyro = np.zeros(3)  # step-averaged input
         self._u_acc = np.zeros(3)
@@ -133,10 +136,8 @@ class VehicleEstimator:
 
     def imu(self, t_s: float, gyro_R: np.ndarray, acc_R: np.ndarray) -> None:
         """One IMU sample (rad/s, m/s^2, in R) taken at ``t_s``."""
-        finite = all(map(math.isfinite, gyro_R.tolist())) and all(
-            map(math.isfinite, acc_R.tolist())
-        )
-        if not (math.isfinite(t_s) and finite):
+        g, a = gyro_R.tolist(), acc_R.tolist()
+        if not (math.isfinite(t_s) and all(map(math.isfinite, g + a))):
             self.counters.imu_invalid += 1
             if self.initialised:
                 self._reset("non-finite IMU sample")
@@ -146,25 +147,24 @@ class VehicleEstimator:
             return
         self.counters.imu_samples += 1
         if not self._have_sample or not self.initialised:
-            self._take_sample(t_s, gyro_R, acc_R)
+            self._take_sample(t_s, g, a)
             return
         cfg = self.cfg.imu
         dt_raw = t_s - self.t_s
         if dt_raw > cfg.stale_s:
             # The stream broke for longer than the state can be trusted: start again from
             # the next pose rather than dead-reckon across the hole.
-            self._take_sample(t_s, gyro_R, acc_R)
+            self._take_sample(t_s, g, a)
             self._reset("IMU silent for longer than imu.stale_s", nan=False)
             return
         if dt_raw > cfg.gap_s:
             self.counters.imu_gaps += 1
-            self.sticky |= Flag.IMU_GAP
-        np.add(self._gyro, gyro_R, out=self._u_gyro)
-        self._u_gyro *= 0.5
-        np.add(self._acc, acc_R, out=self._u_acc)
-        self._u_acc *= 0.5
+            self.sticky |= _IMU_GAP
+        (g0, g1, g2), (a0, a1, a2) = self._gyro_l, self._acc_l
+        self._u_gyro[:] = ((g0 + g[0]) * 0.5, (g1 + g[1]) * 0.5, (g2 + g[2]) * 0.5)
+        self._u_acc[:] = ((a0 + a[0]) * 0.5, (a1 + a[1]) * 0.5, (a2 + a[2]) * 0.5)
         t_prev = self.t_s
-        self._take_sample(t_s, gyro_R, acc_R)
+        self._take_sample(t_s, g, a)
         # A gap longer than one step is bridged in equal sub-steps with the input held, so
         # that the state and its covariance cover the real interval.
         n_sub = math.ceil(dt_raw / cfg.dt_max_s - 1e-9) if dt_raw > cfg.dt_max_s else 1
@@ -179,17 +179,23 @@ class VehicleEstimator:
         except NotPositiveDefinite:
             self._reset("covariance not positive definite")
             return False
-        if not (np.isfinite(self.ukf.x).all() and math.isfinite(self.ukf.P.trace())):
+        if not self._finite():
             self._reset("non-finite state")
             return False
         self.history.push(t_s, self.ukf.x, self.ukf.P, self.ukf.F, self._u_gyro, self._u_acc, dt)
         return True
 
-    def _take_sample(self, t_s: float, gyro_R: np.ndarray, acc_R: np.ndarray) -> None:
+    def _take_sample(self, t_s: float, gyro_R: list[float], acc_R: list[float]) -> None:
         self.t_s = t_s
-        self._gyro[:] = gyro_R
-        self._acc[:] = acc_R
+        self._gyro[:] = self._gyro_l = gyro_R
+        self._acc[:] = self._acc_l = acc_R
         self._have_sample = True
+
+    def _finite(self) -> bool:
+        """The state and the covariance's trace are finite (plain floats: cheaper at 1 kHz)."""
+        return all(map(math.isfinite, self.ukf.x.tolist())) and math.isfinite(
+            sum(self._P_diag.tolist())
+        )
 
     # ---- MoCap -----------------------------------------------------------------------------
 
@@ -211,9 +217,9 @@ class VehicleEstimator:
         s = None if too_old else self.history.find(t_capture_s, mc.future_tolerance_s)
         if s is None:
             c.poses_too_late += 1
-            self.sticky |= Flag.MOCAP_TOO_LATE
+            self.sticky |= _MOCAP_TOO_LATE
             return TOO_LATE
-        self.sticky &= ~Flag.MOCAP_TOO_LATE
+        self.sticky &= ~_MOCAP_TOO_LATE
         i = self.history.slot(s)
         x_c, P_c = self.history.x[i], self.history.P[i]
         corr = self.updater.correction(x_c, P_c, p_W_M, q_W_M / qn, mc.gate_chi2)
@@ -226,7 +232,7 @@ class VehicleEstimator:
         if not corr.accepted:
             c.poses_gated += 1
             self.consecutive_rejects += 1
-            self.sticky |= Flag.MOCAP_REJECTED
+            self.sticky |= _MOCAP_REJECTED
             if self.consecutive_rejects >= mc.max_consecutive_rejects:
                 self._reset("lost track: poses gated in a row", nan=False)
                 self._initialise(t_capture_s, p_W_M, q_W_M / qn)
@@ -243,7 +249,7 @@ class VehicleEstimator:
             )
         h = self.history.slot(self.history.head)
         self.ukf.set_state(self.history.x[h], self.history.P[h])
-        if not (np.isfinite(self.ukf.x).all() and math.isfinite(self.ukf.P.trace())):
+        if not self._finite():
             self._reset("non-finite state after an update")
             return INVALID
         c.poses_fused += 1
@@ -251,9 +257,9 @@ class VehicleEstimator:
         self.consecutive_rejects = 0
         self.updates_since_init += 1
         if self.updates_since_init >= self.cfg.init.min_updates:
-            self.sticky &= ~Flag.NAN_RESET  # converged again after a reset
+            self.sticky &= ~_NAN_RESET  # converged again after a reset
         self.t_pose_s = t_capture_s
-        self.sticky &= ~(Flag.MOCAP_REJECTED | Flag.IMU_GAP)
+        self.sticky &= ~(_MOCAP_REJECTED | _IMU_GAP)
         return FUSED
 
     def _reopen(self) -> None:
@@ -294,7 +300,7 @@ class VehicleEstimator:
         self.updates_since_init = 1
         self.consecutive_rejects = 0
         self.t_pose_s = t_capture_s
-        self.sticky &= ~(Flag.IMU_GAP | Flag.MOCAP_REJECTED | Flag.MOCAP_TOO_LATE)
+        self.sticky &= ~(_IMU_GAP | _MOCAP_REJECTED | _MOCAP_TOO_LATE)
 
     def _reset(self, reason: str, nan: bool = True) -> None:
         """Drop the state; the next valid pose re-initialises. Biases survive if sane.
@@ -315,7 +321,7 @@ class VehicleEstimator:
         self.initialised = False
         self.history.clear()
         if nan:
-            self.sticky |= Flag.NAN_RESET
+            self.sticky |= _NAN_RESET
 
     # ---- outputs ---------------------------------------------------------------------------
 
@@ -338,6 +344,28 @@ class VehicleEstimator:
         np.matmul(self._R, self._f, out=self._a)
         return self._a + G_W
 
+    @property
+    def P_diag(self) -> np.ndarray:
+        """The variances (a view of ``P``'s diagonal)."""
+        return self._P_diag
+
+    def rates_floats(self, X: list[float]) -> tuple[tuple, tuple]:
+        """``(omega_R, a_W)`` as :meth:`omega_R` and :meth:`a_W`, from the state ``X`` as 16
+        plain floats (the 1 kHz output: numpy's per-call cost exceeds the arithmetic)."""
+        g0, g1, g2 = self._gyro_l
+        f0, f1, f2 = (a - b for a, b in zip(self._acc_l, X[13:16], strict=True))
+        w, x, y, z = X[6:10]
+        omega = (g0 - X[10], g1 - X[11], g2 - X[12])
+        a_W = (
+            (1 - 2 * (y * y + z * z)) * f0 + 2 * (x * y - w * z) * f1 + 2 * (x * z + w * y) * f2,
+            2 * (x * y + w * z) * f0 + (1 - 2 * (x * x + z * z)) * f1 + 2 * (y * z - w * x) * f2,
+            2 * (x * z - w * y) * f0
+            + 2 * (y * z + w * x) * f1
+            + (1 - 2 * (x * x + y * y)) * f2
+            - _G,
+        )
+        return omega, a_W
+
     def state_at(self, t_s: float) -> np.ndarray | None:
         """Nominal state of the stored step nearest ``t_s`` (a view), None if not stored."""
         if not self.initialised:
@@ -347,25 +375,39 @@ class VehicleEstimator:
 
     def flags(self, t_now_s: float) -> Flag:
         """Vehicle status bits at ``t_now_s`` (see :mod:`.health`)."""
+        return Flag(self.flag_bits(t_now_s))
+
+    def flag_bits(self, t_now_s: float) -> int:
+        """:meth:`flags` as a plain int (cheaper at 1 kHz than the enum's operators)."""
         cfg = self.cfg
-        f = Flag(self.sticky)
+        f = self.sticky
         if t_now_s - self.t_s > cfg.imu.stale_s:
-            f |= Flag.IMU_STALE
+            f |= _IMU_STALE
         if not self.initialised:
-            f |= Flag.NOT_INITIALISED
-            return f
+            return f | _NOT_INITIALISED
         if self.updates_since_init < cfg.init.min_updates:
-            f |= Flag.CONVERGING
+            f |= _CONVERGING
         if t_now_s - self.t_pose_s > cfg.mocap.stale_s:
-            f |= Flag.MOCAP_STALE
-        d = np.diagonal(self.ukf.P).tolist()  # plain floats: cheaper than numpy at 3 items
+            f |= _MOCAP_STALE
+        d = self._P_diag.tolist()
         var_p, var_v, var_a = self._var_max
         if max(d[0:3]) > var_p or max(d[3:6]) > var_v or max(d[6:9]) > var_a:
-            f |= Flag.COVARIANCE_HIGH
+            f |= _COVARIANCE_HIGH
         if self.noise.adapted:
-            f |= Flag.MOCAP_NOISE_ADAPTED
+            f |= _MOCAP_NOISE_ADAPTED
         b = self.ukf.x.tolist()
         b_g, b_a = max(map(abs, b[10:13])), max(map(abs, b[13:16]))
         if b_g > cfg.imu.gyro_bias_max_rad_s or b_a > cfg.imu.acc_bias_max_m_s2:
-            f |= Flag.BIAS_LIMIT
+            f |= _BIAS_LIMIT
         return f
+
+
+_G = -float(G_W[2])
+(_NOT_INITIALISED, _CONVERGING, _MOCAP_STALE, _IMU_STALE, _IMU_GAP, _COVARIANCE_HIGH, _NAN_RESET,
+ _MOCAP_REJECTED, _MOCAP_TOO_LATE, _BIAS_LIMIT, _MOCAP_NOISE_ADAPTED) = (
+    int(f) for f in (
+        Flag.NOT_INITIALISED, Flag.CONVERGING, Flag.MOCAP_STALE, Flag.IMU_STALE, Flag.IMU_GAP,
+        Flag.COVARIANCE_HIGH, Flag.NAN_RESET, Flag.MOCAP_REJECTED, Flag.MOCAP_TOO_LATE,
+        Flag.BIAS_LIMIT, Flag.MOCAP_NOISE_ADAPTED,
+    )
+)  # fmt: skip

@@ -30,6 +30,8 @@ from ..model.robot_model import RobotModel
 _IMU_DEPTH = 64  # 64 ms of samples if the executive falls behind
 _MOCAP_DEPTH = 16
 _ARM_DEPTH = 16
+_X_NONE = [0.0] * 6 + [1.0] + [0.0] * 9  # published, unhealthy, when there is no state
+_COV_NONE = np.full(15, np.inf)
 
 
 class UkfTask(Task):
@@ -83,7 +85,7 @@ class UkfTask(Task):
                 self._fuse_ee(m)
             else:
                 self.untracked += 1
-        flags = int(v.flags(t_s) | ee.flags(t_s))
+        flags = v.flag_bits(t_s) | ee.flag_bits(t_s)
         if v.initialised or self._published_once:
             self._publish(t_s, flags)
         if t_s >= self._next_report_s:
@@ -92,32 +94,37 @@ class UkfTask(Task):
     def _fuse_ee(self, m: MocapPose) -> None:
         v = self.vehicle
         x_c = v.state_at(m.t_sample_s)
-        P = v.P
-        pos_var = float(np.max(np.diagonal(P)[0:3])) if v.initialised else 0.0
-        att_var = float(np.max(np.diagonal(P)[6:9])) if v.initialised else 0.0
+        if v.initialised:
+            d = v.P_diag.tolist()
+            pos_var, att_var = max(d[0:3]), max(d[6:9])
+        else:
+            pos_var = att_var = 0.0
         self.ee.mocap(m.t_sample_s, m.p_W, m.q_W, x_c, pos_var, att_var)
 
     def _publish(self, t_s: float, flags: int) -> None:
+        # The state as plain floats: at 1 kHz numpy's per-call cost on 3-vectors would exceed
+        # the arithmetic (the messages copy what they are given).
         v = self.vehicle
-        x = v.x
-        ok = v.initialised and bool(np.isfinite(x).all())
-        if not ok:
-            x = np.zeros(16)
-            x[6] = 1.0
+        X = v.x.tolist()
+        ok = v.initialised and all(map(math.isfinite, X))
+        if ok:
+            omega, a_W = v.rates_floats(X)
+        else:
+            X = _X_NONE
+            omega = a_W = (0.0, 0.0, 0.0)
         t_sample = v.t_s if math.isfinite(v.t_s) else t_s
-        omega = v.omega_R() if ok else np.zeros(3)
         self.pub_state.publish(
             State(
                 t_s,
                 t_sample,
-                p_W_R=x[0:3],
-                v_W_R=x[3:6],
-                q_W_R=x[6:10],
+                p_W_R=X[0:3],
+                v_W_R=X[3:6],
+                q_W_R=X[6:10],
                 omega_R=omega,
-                a_W_R=v.a_W() if ok else np.zeros(3),
-                gyro_bias_R=x[10:13],
-                acc_bias_R=x[13:16],
-                cov_diag=np.diagonal(v.P) if ok else np.full(15, np.inf),
+                a_W_R=a_W,
+                gyro_bias_R=X[10:13],
+                acc_bias_R=X[13:16],
+                cov_diag=v.P_diag if ok else _COV_NONE,
                 healthy=ok and health.is_healthy(flags),
                 flags=flags,
             )
@@ -125,17 +132,18 @@ class UkfTask(Task):
         self._published_once = True
         if not ok:
             return
-        est = self.ee.estimate(t_sample, x, omega)
+        est = self.ee.estimate_floats(t_sample, X, omega)
         if est is not None:
+            p, q, v_W_E, d_W, age = est
             self.pub_ee.publish(
                 EePose(
                     t_s,
                     t_sample,
-                    p_W_E=est.p_W_E,
-                    q_W_E=est.q_W_E,
-                    v_W_E=est.v_W_E,
-                    deflection=est.deflection_W,
-                    mocap_age_s=est.mocap_age_s,
+                    p_W_E=p,
+                    q_W_E=q,
+                    v_W_E=v_W_E,
+                    deflection=d_W,
+                    mocap_age_s=age,
                 )
             )
 

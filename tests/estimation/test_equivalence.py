@@ -132,6 +132,28 @@ def test_outputs_equal_the_reference_to_rounding(reference, late_fusion):
     np.testing.assert_allclose(rec["ee_x"], ref["ee_x"], rtol=1e-9, atol=1e-12)
 
 
+def test_plain_float_arm_kinematics_equal_the_model():
+    """The estimator's own forward kinematics and Jacobian are the model's, to rounding."""
+    from flightstack.estimation.end_effector import _ArmKinematics
+    from flightstack.estimation.quat_batch import rot_to_quat_into
+    from flightstack.model import arm
+
+    model = build_model(load_robot(ROOT / "config" / "robot" / "othex.yaml"))
+    kin = _ArmKinematics(model)
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        q_m, v_m = rng.uniform(-3, 3, 2), rng.uniform(-2, 2, 2)
+        q_arm, v_arm = kin.joints(q_m.tolist()), kin.joints(v_m.tolist())
+        np.testing.assert_allclose(q_arm, arm.joint_pos_from_motor(model, q_m), atol=1e-15)
+        np.testing.assert_allclose(v_arm, arm.joint_vel_from_motor(model, v_m), atol=1e-15)
+        p, q, twist = kin.tip(q_arm, v_arm)
+        T_R_E = arm.arm_transforms(model, np.array(q_arm))[-1]
+        np.testing.assert_allclose(p, T_R_E[:3, 3], atol=1e-15)
+        np.testing.assert_allclose(q, rot_to_quat_into(T_R_E[:3, :3], np.empty(4)), atol=1e-15)
+        J = arm.arm_jacobian_R(model, np.array(q_arm))
+        np.testing.assert_allclose(twist, J @ np.array(v_arm), atol=1e-15)
+
+
 def test_the_reference_run_goes_through_every_fault(reference):
     flags = reference["linear/state_flags"][:, 0]
     for bit in (4, 6, 7, 8, 12, 14):  # IMU_GAP, NAN_RESET, REJECTED, TOO_LATE, EE_REJECTED,
