@@ -89,6 +89,7 @@ def _crc_table() -> list[int]:
 
 
 _CRC_TABLE = _crc_table()
+_RX_CRC_MEMO = 256  # received packets whose CRC is remembered
 
 
 def crc16(data: bytes) -> int:
@@ -198,11 +199,12 @@ class Servo:
 
     def _check_write(self, addr: int, data: bytes) -> int:
         end = addr + len(data)
-        if not data or end > TABLE_SIZE or any(a not in _WRITABLE for a in range(addr, end)):
+        if not data or end > TABLE_SIZE or not _WRITABLE.issuperset(range(addr, end)):
             return ERR_ACCESS
         if addr < EEPROM_END and self.torque_enabled:
             return ERR_ACCESS
-        for a, v in zip(range(addr, end), data, strict=True):
+        checked = addr <= ADDR_OPERATING_MODE < end or addr <= ADDR_TORQUE_ENABLE < end
+        for a, v in zip(range(addr, end), data, strict=True) if checked else ():
             if a == ADDR_OPERATING_MODE and v not in _MODES:
                 return ERR_DATA_RANGE
             if a == ADDR_TORQUE_ENABLE and v > 1:
@@ -238,6 +240,7 @@ class DynamixelBus:
         self.crc_errors = 0
         self.garbage_bytes = 0
         self.bad_instructions = 0
+        self._rx_crc: dict[bytes, int] = {}  # CRC of received packets (whole packet -> CRC)
 
     def servo(self, servo_id: int) -> Servo:
         return self.servos[servo_id]
@@ -278,7 +281,12 @@ class DynamixelBus:
                 pos = start
                 break
             packet = bytes(buf[start:end])
-            if crc16(packet[:-2]) != (packet[-2] | (packet[-1] << 8)):
+            crc = self._rx_crc.get(packet)
+            if crc is None:  # (a host repeats its requests: most are known)
+                if len(self._rx_crc) >= _RX_CRC_MEMO:
+                    self._rx_crc.clear()
+                crc = self._rx_crc[packet] = crc16(packet[:-2])
+            if crc != (packet[-2] | (packet[-1] << 8)):
                 self.crc_errors += 1
                 pos = start + 1
                 if packet[4] in self.servos:

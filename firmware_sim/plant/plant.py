@@ -233,6 +233,11 @@ class Plant:
     def servo_state(self) -> ServoState:
         return self.servos.state()
 
+    def servo_registers(self) -> list[tuple[float, float, float, float, int]]:
+        """Per servo ``(position_rad, velocity_rad_s, voltage_v, temperature_c,
+        hardware_error)``, as :meth:`servo_state` gives them (cheaper: what a bus reads)."""
+        return self.servos.registers()
+
     # --- sensors ----------------------------------------------------------------------------
     def imu_sample(self) -> ImuSample:
         """The latest IMU sample (a new one every ``1 / imu.rate_hz``)."""

@@ -145,6 +145,24 @@ class ArmServos:
                 self.error[j] |= hw.SERVO_ERROR_OVERHEAT
                 self.set_torque_enable(j, False)
 
+    def registers(self) -> list[tuple[float, float, float, float, int]]:
+        """Per servo ``(position_rad, velocity_rad_s, voltage_v, temperature_c,
+        hardware_error)``: the values of :meth:`state` a control table shows, as Python
+        numbers (the path of every bus request)."""
+        d = self._data
+        qpos, qvel = d.qpos, d.qvel
+        v = float(hw.SERVO_SUPPLY_V)
+        return [
+            (
+                float(qpos[self._qpos[j]]),
+                float(qvel[self._dof[j]]),
+                v,
+                float(self.temperature_c[j]),
+                self.error[j],
+            )
+            for j in range(2)
+        ]
+
     def state(self) -> ServoState:
         d = self._data
         tau = np.array([d.actuator_force[a] for a in self._act])

@@ -117,7 +117,7 @@ class LockstepLoop:
         if s.stop_reason is not None:
             return
         s.serve_others(ready)
-        if s.tk3.opened and s.tk3.fileno() in ready:
+        if s.tk3_fd in ready:  # (registered once the host has opened it)
             self._handle_tk3(s.read_tk3())
 
     def _handle_tk3(self, data: bytes) -> None:

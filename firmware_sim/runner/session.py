@@ -116,6 +116,7 @@ class Session:
         os.set_blocking(self._wake_r, False)
         os.set_blocking(self._wake_w, False)
         others = (self.mocap.fileno(), self.arm.fileno(), self.ec_link.fileno())
+        self._mocap_fd, self._arm_fd, self._ec_fd = others
         self._poll_all = select.epoll()
         self._poll_others = select.epoll()
         self._fds = [self._wake_r, *others]
@@ -124,6 +125,7 @@ class Session:
         for fd in others:
             self._poll_others.register(fd, select.EPOLLIN)
         self._tk3_polled = False  # registered once a host has opened it
+        self.tk3_fd: int | None = None  # its descriptor, once registered
         self._ppid = os.getppid()
         self._parent_checked_s = time.monotonic()
         self.t_wall_start = time.monotonic()
@@ -232,12 +234,14 @@ class Session:
     # --- serving the host -------------------------------------------------------------------
     def select(self, timeout: float | None) -> set[int]:
         """Wait for host bytes (or a signal) on any link; the descriptors that are ready."""
-        if not self._tk3_polled and self.tk3.opened:
-            self._poll_all.register(self.tk3.fileno(), select.EPOLLIN)
-            self._fds.append(self.tk3.fileno())
-            self._tk3_polled = True
-        if not self.tk3.opened and (timeout is None or timeout > 0.005):
-            timeout = 0.005  # look for the host opening the tk3 port
+        if not self._tk3_polled:
+            if self.tk3.opened:
+                self._poll_all.register(self.tk3.fileno(), select.EPOLLIN)
+                self._fds.append(self.tk3.fileno())
+                self._tk3_polled = True
+                self.tk3_fd = self.tk3.fileno()
+            elif timeout is None or timeout > 0.005:
+                timeout = 0.005  # look for the host opening the tk3 port
         try:
             if timeout is None:  # (a second at most: see _check_parent)
                 ready = {fd for fd, _ in self._poll_all.poll(PARENT_CHECK_S)}
@@ -248,7 +252,7 @@ class Session:
         if self._wake_r in ready:
             with contextlib.suppress(BlockingIOError):
                 os.read(self._wake_r, 256)
-        if not self.tk3.opened:
+        if not self._tk3_polled:  # (not opened yet)
             self.tk3.check_peer()
         if not ready:
             self._check_parent()
@@ -272,11 +276,11 @@ class Session:
             if not events:
                 return
             ready = {fd for fd, _ in events}
-        if self.mocap.fileno() in ready:
+        if self._mocap_fd in ready:
             self.serve_mocap()
-        if self.arm.fileno() in ready:
+        if self._arm_fd in ready:
             self.serve_arm()
-        if self.ec_link.fileno() in ready:
+        if self._ec_fd in ready:
             self.serve_ec()
 
     def serve_mocap(self) -> None:

@@ -305,19 +305,14 @@ class Wiring:
         if plant.k == self._servo_k:
             return
         self._servo_k = plant.k
-        st = plant.servo_state()
+        regs = plant.servo_registers()
         faults = self.faults
         for j, sid in enumerate(self._servo_ids):
             servo = self.bus.servo(sid)
-            err = st.hardware_error[j]
+            pos, vel, volt, temp, err = regs[j]
             if err != servo.hardware_error:
                 servo.set_hardware_error(err)
-            values = (
-                float(st.position_rad[j]),
-                float(st.velocity_rad_s[j]),
-                float(st.voltage_v[j]),
-                float(st.temperature_c[j]),
-            )
+            values = (pos, vel, volt, temp)
             if faults.any:
                 if faults.has("servos", "stuck", j) and sid in self._last_servo:
                     continue
