@@ -38,32 +38,50 @@ def carry_linear(history: History, s: int, B: np.ndarray, w: np.ndarray) -> None
     along the way, and a step costs one 15x15 by 15x6 product.
     """
     n = L.N_ERROR
-    idx = history.slots(s)
-    m = idx.size
-    MB = np.empty((m, n, B.shape[1]))
+    i0, i1 = history.slot(s), history.slot(history.head)
+    m = history.head - s + 1
+    # the entries as one slice when they do not wrap around the ring (views, in place)
+    idx = slice(i0, i1 + 1) if i0 + m - 1 == i1 else history.slots(s)
+    MB = _buffer(m, n, B.shape[1])
     MB[0] = B
-    F = history.F
+    F = history.F[idx]
     for k in range(1, m):
-        np.matmul(F[idx[k]], MB[k - 1], out=MB[k])
+        np.matmul(F[k], MB[k - 1], out=MB[k])
     dX = MB @ w  # (m, 15)
     P = history.P[idx]
     P -= MB @ np.swapaxes(MB, 1, 2)
     # recentre every entry's attitude chart on its corrected attitude (see apply_correction):
     # G = I - hat(dtheta) / 2 touches only the attitude rows and columns of P
-    A = np.zeros((m, 3, 3))
-    A[:, range(3), range(3)] = 1.0
-    hx, hy, hz = 0.5 * dX[:, 6], 0.5 * dX[:, 7], 0.5 * dX[:, 8]
-    A[:, 0, 1], A[:, 0, 2], A[:, 1, 2] = hz, -hy, hx
-    A[:, 1, 0], A[:, 2, 0], A[:, 2, 1] = -hz, hy, -hx
+    A = (0.5 * dX[:, 6:9]) @ _MINUS_HAT
+    A += _EYE3
+    A = A.reshape(m, 3, 3)
     P[:, 6:9, :] = A @ P[:, 6:9, :]
     P[:, :, 6:9] = P[:, :, 6:9] @ np.swapaxes(A, 1, 2)
-    history.P[idx] = 0.5 * (P + np.swapaxes(P, 1, 2))
+    P += np.swapaxes(P, 1, 2)
+    P *= 0.5
+    history.P[idx] = P
     x = history.x[idx]
     x[:, 0:6] += dX[:, 0:6]
     x[:, 10:16] += dX[:, 9:15]
     q = quat_mul(x[:, L.X_Q], quat_exp(dX[:, L.E_TH]))
     x[:, L.X_Q] = q / np.linalg.norm(q, axis=1, keepdims=True)
     history.x[idx] = x
+
+
+# I - hat(h) = (h @ _MINUS_HAT + _EYE3).reshape(3, 3): the chart recentring of carry_linear
+_MINUS_HAT = np.zeros((3, 9))
+_MINUS_HAT[2, 1], _MINUS_HAT[1, 2], _MINUS_HAT[0, 5] = 1.0, -1.0, 1.0
+_MINUS_HAT[2, 3], _MINUS_HAT[1, 6], _MINUS_HAT[0, 7] = -1.0, 1.0, -1.0
+_EYE3 = np.eye(3).ravel()
+_MB = [np.empty((0, L.N_ERROR, 6))]
+
+
+def _buffer(m: int, n: int, k: int) -> np.ndarray:
+    """A reusable (m, n, k) work array (grown to the longest carry seen, then kept)."""
+    a = _MB[0]
+    if a.shape[0] < m or a.shape[1:] != (n, k):
+        a = _MB[0] = np.empty((max(m, a.shape[0]), n, k))
+    return a[:m]
 
 
 def replay(

@@ -202,8 +202,9 @@ class VehicleEstimator:
     def mocap(self, t_capture_s: float, p_W_M: np.ndarray, q_W_M: np.ndarray) -> int:
         """Fuse the vehicle pose captured at ``t_capture_s``; returns FUSED, GATED, ..."""
         c = self.counters
-        qn = float(np.linalg.norm(q_W_M)) if np.isfinite(q_W_M).all() else math.nan
-        if not (np.isfinite(p_W_M).all() and math.isfinite(t_capture_s)) or abs(qn - 1) > 1e-3:
+        q_l, p_l = q_W_M.tolist(), p_W_M.tolist()
+        qn = math.sqrt(sum(v * v for v in q_l)) if all(map(math.isfinite, q_l)) else math.nan
+        if not (all(map(math.isfinite, p_l)) and math.isfinite(t_capture_s)) or abs(qn - 1) > 1e-3:
             c.poses_invalid += 1
             return INVALID
         if not self.initialised:
