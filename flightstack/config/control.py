@@ -57,7 +57,7 @@ class PositionControlConfig:
         "change since the contact began is fed forward (0: off, the paper's law)",
     )
     contact_observer_fraction: float = param(
-        "-", 0.0, 0.95, "share of the change of the normal external force that is cancelled"
+        "-", 0.0, 1.0, "share of the change of the normal external force that is cancelled"
     )
     contact_observer_limit_n: float = param(
         "N", 0.0, 20.0, "largest |normal feed-forward| of the contact observer"

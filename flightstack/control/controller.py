@@ -62,6 +62,7 @@ class VehicleRef:
     in_contact: bool
     q_arm: np.ndarray  # (2,) nominal joints (for the end-effector variant's v_E^d)
     dq_arm: np.ndarray  # (2,)
+    airborne: float = 0.0  # 0..1, weight of the observer's free-flight feed-forward
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,11 +110,20 @@ class VehicleController:
         v_W_E_des = self.nominal_ee_velocity(ref) if self.position.use_ee_derivative else None
         z_W_I = ref.R_W_I[:, 2] if ref.in_contact else None
         f_R = self.position.force(
-            R_W_R, ref.p_W_E, p_W_E, ref.v_W_R, v_W_R, ref.a_W_R, v_W_E_des, v_W_E, z_W_I
+            R_W_R,
+            ref.p_W_E,
+            p_W_E,
+            ref.v_W_R,
+            v_W_R,
+            ref.a_W_R,
+            v_W_E_des,
+            v_W_E,
+            z_W_I,
+            ref.airborne,
         )
         if z_W_I is not None and self.position.p.observer_rad_s > 0.0:
             # the observer's contact force acts at the tip: cancel its moment about O_R too
-            tau_R = tau_R - cross3(terms.p_R_E, R_W_R.T @ self.position.obs_ff_W)
+            tau_R = tau_R - cross3(terms.p_R_E, R_W_R.T @ self.position.obs_ff_tip_W)
         if self.params.rigid_body_feedforward:
             f_R, tau_R = self._add_rigid_body_ff(f_R, tau_R, R_W_R, ref, terms)
         wrench = np.concatenate((f_R, tau_R))

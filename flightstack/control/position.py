@@ -72,6 +72,8 @@ from .integral import dead_zone_rate, integrate_clamped
 from .params import PositionParams
 from .small import clamp
 
+_ZERO3 = np.zeros(3)
+_ZERO3.flags.writeable = False
 _V_EPS2 = 0.002**2  # (m/s)^2: friction regularised below 2 mm/s of planned sliding
 
 
@@ -101,7 +103,8 @@ class PositionLaw:
         self.obs_z = None  # observer's momentum integral (m v, W); None: start afresh
         self.obs_d_W = np.zeros(3)  # external force estimate (N, W)
         self.obs_d0_W = np.zeros(3)  # ... at the first cycle in contact
-        self.obs_ff_W = np.zeros(3)  # last feed-forward (N, W), subtracted from f_W
+        self.obs_ff_W = _ZERO3  # last feed-forward (N, W), subtracted from f_W
+        self.obs_ff_tip_W = _ZERO3  # ... the part of it that acts at the tip (contact)
         self.use_ee_derivative = False
         self.select_derivative(params.derivative)
 
@@ -123,11 +126,14 @@ class PositionLaw:
         v_W_E_des: np.ndarray | None = None,
         v_W_E: np.ndarray | None = None,
         z_W_I: np.ndarray | None = None,
+        airborne: float = 0.0,
     ) -> np.ndarray:
         """The body force (N, in R) with the current integral; stores the errors.
 
         ``v_W_E_des``/``v_W_E`` are needed only by the end-effector variant; ``z_W_I`` (the
-        surface normal, into it) only in contact, for the push.
+        surface normal, into it) only in contact, for the push. ``airborne`` (0..1) weighs the
+        observer's free-flight feed-forward: 0 on the ground, where the ground's reaction is
+        an external force too.
         """
         p, s = self.p, self.state
         e = clamp(p_W_E_des - p_W_E, p.e_max_m)
@@ -144,6 +150,7 @@ class PositionLaw:
             + p.kp_n_per_m * e
             + p.ki_n_per_m_s * s.sigma_W
         )
+        self.obs_ff_W = self.obs_ff_tip_W = _ZERO3
         if z_W_I is not None and (p.contact_force_n > 0.0 or p.observer_rad_s > 0.0):
             x = min(1.0, self.contact_s / p.contact_force_ramp_s)
             ramp = x * x * (3.0 - 2.0 * x)  # smoothstep: no jerk step for the elastic arm
@@ -162,8 +169,18 @@ class PositionLaw:
                     v_t = v_W_R_ref - float(v_W_R_ref @ z_W_I) * z_W_I
                     k = p.friction_coeff * dn / math.sqrt(float(v_t @ v_t) + _V_EPS2)
                     ff = ff + k * v_t
-                self.obs_ff_W = ff
-                f_W = f_W - ff
+                self.obs_ff_tip_W = ff  # acts at the tip: its moment is cancelled too
+                # what was cancelled in free flight when the contact began stays cancelled
+                self.obs_ff_W = ff + airborne * self.obs_d0_W if airborne > 0.0 else ff
+                f_W = f_W - self.obs_ff_W
+        elif airborne > 0.0 and p.observer_rad_s > 0.0:
+            # free flight: the whole external force (wind, gusts, model errors) is cancelled,
+            # bounded; it acts on the airframe, not at the tip
+            d = self.obs_d_W
+            n = math.sqrt(float(d @ d))
+            lim = p.observer_limit_n
+            self.obs_ff_W = (airborne * (min(1.0, lim / n) if n > 0.0 else 0.0)) * d
+            f_W = f_W - self.obs_ff_W
         return R_W_R.T @ f_W
 
     def observe(self, dt_s: float, v_W_R: np.ndarray, f_W_applied: np.ndarray) -> None:

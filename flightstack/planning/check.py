@@ -212,7 +212,7 @@ def simulate(
         qa_k, dqa_k = qa_ref[k], dqa_ref[k]
         vr = VehicleRef(
             R_ref[k], v_ref[k], a_ref[k], w_ref[k], dw_ref[k], pE_arr[k], R_I[k], contact_k,
-            qa_k, dqa_k,
+            qa_k, dqa_k, 1.0,  # the plan is flown in the air
         )  # fmt: skip
         out = ctl_step(dt_c, R, asarray(plant.w), asarray(plant.v), tip, vtip, q_meas, vr)
         v_mot = arm_command(qa_k, dqa_k, asarray(plant.q_mot))

@@ -208,13 +208,17 @@ class Planner:
             # force is ramped in whole along the push (smootherstep): the elastic compensation
             # of the joints follows the expected force, and the kinks of K_P x depth at the
             # surface and of the spring at its preload, 10 times larger, would be jerk steps.
-            gain = 1.0 / (1.0 - pos.observer_fraction)
-            kg = gain * k_n
-            full = gain * (k_n * self.depth + pos.contact_force_n)
-            c = np.maximum(full - m.spring_preload_n, 0.0) / (kg + m.spring_stiffness_n_per_m)
-            f_full = np.where(
-                full > m.spring_preload_n, m.spring_preload_n + m.spring_stiffness_n_per_m * c, full
+            # With b = 1 - a: the spring compresses by c where K_P (depth - c) + F_c =
+            # b (preload + k c), and at a = 1 (b = 0) the holder is regulated at the planned
+            # depth (plus F_c / K_P): the spring's own force there is the push.
+            b = 1.0 - pos.observer_fraction
+            drive = k_n * self.depth + pos.contact_force_n  # the PID's push at zero compression
+            pre, k_s = m.spring_preload_n, m.spring_stiffness_n_per_m
+            den = k_n + b * k_s  # 0 only off the surface (no normal there)
+            c = np.divide(
+                np.maximum(drive - b * pre, 0.0), den, out=np.zeros_like(den), where=den > 0
             )
+            f_full = np.where(drive > b * pre, pre + k_s * c, drive / b if b > 0.0 else pre)
             ramp2 = x * x * x * (10.0 + x * (6.0 * x - 15.0))
             return np.where(depth > 0.0, f_full * ramp2, 0.0)
         c = np.maximum(push - m.spring_preload_n, 0.0) / (k_n + m.spring_stiffness_n_per_m)

@@ -64,6 +64,7 @@ NORMAL, INERTIAL_VELOCITY, INERTIAL_ATTITUDE, EMERGENCY = (
 )
 # State flags that leave no usable attitude (estimation/health.py)
 _NO_ATTITUDE = int(Flag.NOT_INITIALISED | Flag.NAN_RESET | Flag.IMU_STALE | Flag.IMU_GAP)
+AIRBORNE_FROM_M, AIRBORNE_FULL_M = 0.2, 0.5  # reference height above the ground (m)
 _EYE3 = np.eye(3)
 _EYE3.flags.writeable = False
 _FLAG_TEXT = {STATE_STALE: "state", REF_STALE: "ref", EE_STALE: "ee", ARM_STALE: "arm/state"}
@@ -91,6 +92,7 @@ class ControllerTask(Task):
         self._hold_q_arm = np.zeros(2)
         self._last_ref: Reference | None = None
         self._had_state = False
+        self._ground_z_m: float | None = None  # height of the vehicle on the ground
         self.mode = NORMAL  # the safe output in use (module docstring)
         self._new_params: ControlParams | None = None  # from the ground station
 
@@ -171,11 +173,13 @@ class ControllerTask(Task):
         self._had_state = True
         self._set_mode(t_s, NORMAL)
 
+        if self._ground_z_m is None:
+            self._ground_z_m = float(st.p_W_R[2])  # the first healthy state: on the ground
         R_W_R = rot_from_quat(st.q_W_R)
         if flags & REF_STALE:
             vref = self._hold_ref(st, R_W_R, q_arm)
         else:
-            vref = _vehicle_ref(ref)
+            vref = _vehicle_ref(ref, self._airborne(ref))
             self._hold = None
         if flags & EE_STALE:
             terms = self.ctl.arm.get(q_arm)
@@ -223,6 +227,14 @@ class ControllerTask(Task):
             self.mode = mode
 
     # ---- helpers ----------------------------------------------------------------------------
+
+    def _airborne(self, ref: Reference) -> float:
+        """Weight (0..1) of the observer's free-flight feed-forward: 0 while the reference is
+        within AIRBORNE_FROM_M of the ground (take-off and landing: the ground's reaction is
+        an external force too), 1 from AIRBORNE_FULL_M up, smooth in between."""
+        h = float(ref.p_W_R[2]) - self._ground_z_m
+        x = min(1.0, max(0.0, (h - AIRBORNE_FROM_M) / (AIRBORNE_FULL_M - AIRBORNE_FROM_M)))
+        return x * x * (3.0 - 2.0 * x)
 
     def _dt(self, t_s: float) -> float:
         dt = self.period_s if self._t_last is None else t_s - self._t_last
@@ -286,7 +298,7 @@ def _keep_integral(state: np.ndarray, k_old: np.ndarray, k_new: np.ndarray) -> N
     state *= np.divide(k_old, k_new, out=np.zeros(3), where=k_new > 0.0)
 
 
-def _vehicle_ref(ref: Reference) -> VehicleRef:
+def _vehicle_ref(ref: Reference, airborne: float = 0.0) -> VehicleRef:
     return VehicleRef(
         R_W_R=rot_from_quat(ref.q_W_R),
         v_W_R=ref.v_W_R,
@@ -298,4 +310,5 @@ def _vehicle_ref(ref: Reference) -> VehicleRef:
         in_contact=bool(ref.in_contact),
         q_arm=ref.q_arm,
         dq_arm=ref.dq_arm,
+        airborne=airborne,
     )

@@ -98,11 +98,10 @@ class FcLink:
         """Block until the IMU frame of the next tick has arrived; its time is the tick's."""
         t_expected = self._n_imu * self.imu_period_s
         deadline = time.monotonic() + self.section.lockstep_timeout_s
-        while True:
-            self._merge(self.link.poll(t_expected))
-            if self._pending.imu:
-                self._n_imu += len(self._pending.imu)
-                return t_expected
+        # select, then read: the frame of the next tick is usually still on its way when the
+        # tick ends, and a read that finds nothing costs as much as the select (a pty system
+        # call is ~15 us of CPU here), so the select comes first.
+        while not self._pending.imu:
             if not self.link.port.is_open:  # in lockstep a hang-up is the simulator's end
                 raise LockstepTimeout(f"the simulator closed {self.section.device}")
             left = deadline - time.monotonic()
@@ -115,6 +114,9 @@ class FcLink:
                 select.select([self.link.port.fileno()], [], [], min(left, 0.5))
             except (OSError, ValueError):  # closed under us: the next poll tells
                 time.sleep(0.001)
+            self._merge(self.link.poll(t_expected))
+        self._n_imu += len(self._pending.imu)
+        return t_expected
 
     def _merge(self, b: Tk3Batch) -> None:
         p = self._pending
