@@ -22,6 +22,8 @@ there, the unscented update gives the correction ``dx_c`` and the covariance red
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..model.so3 import quat_exp, quat_mul
@@ -63,9 +65,33 @@ def carry_linear(history: History, s: int, B: np.ndarray, w: np.ndarray) -> None
     x = history.x[idx]
     x[:, 0:6] += dX[:, 0:6]
     x[:, 10:16] += dX[:, 9:15]
-    q = quat_mul(x[:, L.X_Q], quat_exp(dX[:, L.E_TH]))
-    x[:, L.X_Q] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    if m <= _FLOAT_ROWS:  # a few entries: plain floats beat numpy's per-call cost
+        for xk, d in zip(x, dX[:, L.E_TH].tolist(), strict=True):
+            xk[L.X_Q] = _rotated(xk[L.X_Q].tolist(), d)
+    else:
+        q = quat_mul(x[:, L.X_Q], quat_exp(dX[:, L.E_TH]))
+        x[:, L.X_Q] = q / np.linalg.norm(q, axis=1, keepdims=True)
     history.x[idx] = x
+
+
+_FLOAT_ROWS = 12
+
+
+def _rotated(q: list[float], d: list[float]) -> tuple[float, float, float, float]:
+    """``q * exp(d)`` normalised (the vectorised branch's formulas, for one quaternion)."""
+    x, y, z = d
+    th = math.sqrt(x * x + y * y + z * z)
+    s = 0.5 - th * th / 48.0 if th < 1e-4 else math.sin(0.5 * th) / th
+    ew, ex, ey, ez = math.cos(0.5 * th), s * x, s * y, s * z
+    pw, px, py, pz = q
+    r = (
+        pw * ew - px * ex - py * ey - pz * ez,
+        pw * ex + px * ew + py * ez - pz * ey,
+        pw * ey - px * ez + py * ew + pz * ex,
+        pw * ez + px * ey - py * ex + pz * ew,
+    )
+    n = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3])
+    return (r[0] / n, r[1] / n, r[2] / n, r[3] / n)
 
 
 # I - hat(h) = (h @ _MINUS_HAT + _EYE3).reshape(3, 3): the chart recentring of carry_linear

@@ -15,6 +15,7 @@ current state, or to a past one and carries it to now (:mod:`.vehicle`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,6 +62,7 @@ class PoseUpdater:
         self._Z = np.empty((m, 6))
         self._R_W_R = np.empty((3, 3))
         self._dq = np.empty(4)
+        self._z = np.empty(6)
 
     def set_noise_scale(self, scale_p: float, scale_a: float) -> None:
         """Use ``scale_p`` / ``scale_a`` times the nominal position / attitude variances."""
@@ -88,17 +90,18 @@ class PoseUpdater:
         YW = Y * Wc[:, None]
         S = Y.T @ YW + self.R_meas
         P_xz = chi.T @ YW
-        z = np.empty(6)
+        z = self._z
         z[0:3] = p_W_M - (x[L.X_P] + R_W_R @ self.o_R)
         log_into(conj_mul_into(x[L.X_Q], q_W_M, self._dq), z[3:6])
         y = z - z_bar
+        finite = all(map(math.isfinite, y.tolist()))
         # Square-root form through the Cholesky factor of S (dpotrf, dtrtri: no LAPACK
         # solve, which OpenBLAS hands to worker threads): with B = P_xz C^-T, w = C^-1 y,
         # K y = B w and K S K^T = B B^T, a rank-6 reduction that is cheap to carry (late_fusion).
         C, info = lapack.dpotrf(S, lower=1, clean=1)
         if info == 0:
             C_inv, info = lapack.dtrtri(C, lower=1)
-        if info != 0 or not np.isfinite(y).all():
+        if info != 0 or not finite:
             return PoseCorrection(np.inf, False, np.zeros(15), np.zeros((15, 6)), np.zeros(6), y)
         w = C_inv @ y
         B = P_xz @ C_inv.T
