@@ -20,6 +20,7 @@ class History:
         n = L.N_ERROR
         self.capacity = capacity
         self.t_s = np.zeros(capacity)
+        self._t = [0.0] * capacity  # the same as plain floats (the search reads them)
         self.x = np.zeros((capacity, L.N_NOMINAL))
         self.P = np.zeros((capacity, n, n))
         self.F = np.zeros((capacity, n, n))
@@ -44,7 +45,7 @@ class History:
         self.head += 1
         self.count = min(self.count + 1, self.capacity)
         i = self.head % self.capacity
-        self.t_s[i] = t_s
+        self.t_s[i] = self._t[i] = t_s
         self.x[i] = x
         self.P[i] = P
         self.F[i] = F
@@ -62,7 +63,7 @@ class History:
         return s % self.capacity
 
     def time_of(self, s: int) -> float:
-        return float(self.t_s[s % self.capacity])
+        return self._t[s % self.capacity]
 
     def find(self, t_s: float, tolerance_s: float) -> int | None:
         """Sequence number of the entry nearest to ``t_s``, or None if ``t_s`` is older than

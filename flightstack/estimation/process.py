@@ -107,13 +107,13 @@ class ImuProcess:
         W = self._W
         for c in range(3):
             W[c, L.E_BG.start + c] = W[3 + c, L.E_BA.start + c] = 1.0
-            W[6 + 2 * c, L.E_TH.start + c] = 1.0
+            W[6 + 2 * c, L.E_TH.start + c] = 0.5  # half angles (see propagate_T)
             W[6 + 6 + c, L.E_BA.start + c] = -1.0
             W[6 + 9 + c, L.E_P.start + c] = 1.0
             W[6 + 12 + c, L.E_V.start + c] = 1.0
         self._W_dt = None
         self._c = np.zeros((n, 1))
-        self._phi = C[0:6].reshape(3, 2 * m)  # a view: rotation vectors, one per column
+        self._phi = C[0:6].reshape(3, 2 * m)  # a view: half rotation vectors, one per column
         self._f = C[6:9]
         self._lin = C[9:15]
         self._sq = np.empty((3, 2 * m))
@@ -179,23 +179,25 @@ class ImuProcess:
         if dt_s != self._W_dt:
             self._W_dt = dt_s
             for k in range(3):
-                W[6 + 2 * k + 1, L.E_BG.start + k] = -dt_s
+                W[6 + 2 * k + 1, L.E_BG.start + k] = -0.5 * dt_s
                 W[6 + 9 + k, L.E_V.start + k] = dt_s
-        c[1, 0], c[3, 0], c[5, 0] = (gx - X[10]) * dt_s, (gy - X[11]) * dt_s, (gz - X[12]) * dt_s
+        h = 0.5 * dt_s
+        c[1, 0], c[3, 0], c[5, 0] = (gx - X[10]) * h, (gy - X[11]) * h, (gz - X[12]) * h
         c[6, 0], c[7, 0], c[8, 0] = ax - X[13], ay - X[14], az - X[15]
         np.matmul(W, chi.T, out=self._B[9:])
         C += c
-        # the 62 unit quaternions exp(phi): attitude errors, then rotation increments
+        # the 62 unit quaternions exp(phi): attitude errors, then rotation increments, from
+        # the half vectors phi/2 (exact scalings by 2, one call fewer than from phi)
         phi, sq, th, s, quat = self._phi, self._sq, self._th, self._s, self._quat
         np.multiply(phi, phi, out=sq)
         np.add(sq[0], sq[1], out=th)
         th += sq[2]
-        np.sqrt(th, out=th)
-        np.multiply(th, 0.5, out=s)
-        np.cos(s, out=quat[0])
-        np.sin(s, out=s)
-        # sin(th/2)/th; where th ~ 0 the vector part is ~0 too, so the guard's error is nil.
-        np.maximum(th, _EPS_NORM, out=th)
+        np.sqrt(th, out=th)  # th/2
+        np.cos(th, out=quat[0])
+        np.sin(th, out=s)
+        # sin(th/2)/(th/2) on phi/2; where th ~ 0 the vector part is ~0 too, so the guard's
+        # error is nil.
+        np.maximum(th, 0.5 * _EPS_NORM, out=th)
         s /= th
         np.multiply(phi, s, out=quat[1:4])
         q_e, dq = quat[:, :m], quat[:, m:]
