@@ -103,9 +103,18 @@ control:
     # gust still reaches the contact force by beta / (1 + beta), beta = k_spring (1 - a) / K_P
     # (65 % at a = 0.9): not enough for wind_6mps; a -> 1 rejects it but pushes the spring's
     # 2 N (planned 1 cm), above K_P r. Still open: see the module.
+    # Also measured (SITL, seed 20190521): with the free-flight part on (the whole estimate
+    # cancelled once the reference is 0.5 m above the ground), a = 1 and a 4 mm planned depth
+    # (mission contact.preload_depth_m: 0.004), the planner's check passes and the nominal
+    # inspection completes (contact ratio 1.0, push ~1.1 N as planned, perpendicularity
+    # 5.2 max / 3.5 p95 deg against 3.0 / 2.8 off, tracking 3.8 mm against 1.8); in wind the
+    # push still swings 0.05-2.4 N and the tip sticks, then slips 50 mm along the pipe (17 deg):
+    # aborted. The gusts along the surface are not rejected: cancelling even half of the
+    # tangential change (contact_observer_tangent_fraction) fails the check (36 mm tracking).
     contact_observer_rad_s: 0.0             # rad/s, its bandwidth (6 tried; arm modes 16-19)
     contact_observer_fraction: 0.9
     contact_observer_limit_n: 6.0
+    contact_observer_tangent_fraction: 0.0    # in contact, with the free-flight part
     contact_friction_coeff: 0.3             # the mission's tip-on-steel friction
     error_limit_m: [0.5, 0.5, 0.5]          # at most 4 N of P action per axis
     velocity_error_limit_m_s: [1.0, 1.0, 1.0]

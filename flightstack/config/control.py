@@ -62,6 +62,13 @@ class PositionControlConfig:
     contact_observer_limit_n: float = param(
         "N", 0.0, 20.0, "largest |normal feed-forward| of the contact observer"
     )
+    contact_observer_tangent_fraction: float = param(
+        "-",
+        0.0,
+        1.0,
+        "in flight with the observer: share of the change of the external force along the "
+        "surface that is cancelled in contact",
+    )
     contact_friction_coeff: float = param(
         "-",
         0.0,

@@ -46,6 +46,7 @@ class PositionParams:
     observer_rad_s: float = 0.0  # in contact: external-force observer bandwidth (0: off)
     observer_fraction: float = 1.0  # ... share of the normal force change cancelled
     observer_limit_n: float = 0.0  # ... bound of the normal feed-forward
+    observer_tangent_fraction: float = 0.0  # ... share of the tangential change cancelled
     friction_coeff: float = 0.0  # ... Coulomb coefficient of the friction feed-forward
 
 
@@ -98,6 +99,7 @@ def control_params(cfg: Any) -> ControlParams:
             observer_rad_s=float(p.contact_observer_rad_s),
             observer_fraction=float(p.contact_observer_fraction),
             observer_limit_n=float(p.contact_observer_limit_n),
+            observer_tangent_fraction=float(p.contact_observer_tangent_fraction),
             friction_coeff=float(p.contact_friction_coeff),
         ),
         attitude=AttitudeParams(

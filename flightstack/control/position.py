@@ -170,8 +170,16 @@ class PositionLaw:
                     k = p.friction_coeff * dn / math.sqrt(float(v_t @ v_t) + _V_EPS2)
                     ff = ff + k * v_t
                 self.obs_ff_tip_W = ff  # acts at the tip: its moment is cancelled too
-                # what was cancelled in free flight when the contact began stays cancelled
-                self.obs_ff_W = ff + airborne * self.obs_d0_W if airborne > 0.0 else ff
+                if airborne > 0.0:
+                    # what was cancelled in free flight when the contact began stays
+                    # cancelled, and a share of the change along the surface (the gusts
+                    # there; not all of it: the friction at the tip is in it too)
+                    ff = ff + airborne * self.obs_d0_W
+                    if p.observer_tangent_fraction > 0.0:
+                        dd = self.obs_d_W - self.obs_d0_W
+                        dd = dd - float(dd @ z_W_I) * z_W_I
+                        ff = ff + (airborne * ramp * p.observer_tangent_fraction) * dd
+                self.obs_ff_W = ff
                 f_W = f_W - self.obs_ff_W
         elif airborne > 0.0 and p.observer_rad_s > 0.0:
             # free flight: the whole external force (wind, gusts, model errors) is cancelled,

@@ -181,3 +181,35 @@ def test_the_contact_observer_is_off_as_shipped_and_cancels_the_normal_change_in
     law.obs_d_W = law.obs_d0_W + np.array([-2.0, 0.5, 0.0])  # the surface pushes back 2 N
     law.force(np.eye(3), p_E, p_E, Z3, Z3, Z3, z_W_I=R_W_I[:, 2])
     np.testing.assert_allclose(law.obs_ff_W, [-1.8, 0.0, 0.0], atol=1e-12)  # normal only
+
+
+def test_in_free_flight_the_observer_cancels_the_whole_external_force_only_off_the_ground(
+    model, params
+):
+    """With the observer on, out of contact: ``airborne`` 1 cancels the estimate (bounded by
+    ``observer_limit_n``), 0 (on the ground: its reaction is an external force) nothing; in
+    contact with share 1 the normal follows the estimate and the tangent keeps what was
+    cancelled when the contact began."""
+    p = replace(params, position=replace(params.position, observer_rad_s=6.0,
+                                         observer_fraction=1.0, observer_limit_n=2.0,
+                                         friction_coeff=0.0))  # fmt: skip
+    law = VehicleController(model, p).position
+    p_E = _tip(model)
+    law.obs_d_W = np.array([-1.2, 0.4, 0.3])  # the wind, say
+    f_ground = law.force(np.eye(3), p_E, p_E, Z3, Z3, Z3, airborne=0.0)
+    f_air = law.force(np.eye(3), p_E, p_E, Z3, Z3, Z3, airborne=1.0)
+    np.testing.assert_allclose(f_ground - f_air, law.obs_d_W, atol=1e-12)
+    law.obs_d_W = np.array([-3.0, 0.0, 0.0])  # bounded by the limit (2 N)
+    f_big = law.force(np.eye(3), p_E, p_E, Z3, Z3, Z3, airborne=1.0)
+    np.testing.assert_allclose(f_ground - f_big, [-2.0, 0.0, 0.0], atol=1e-12)
+    # contact: at its start the estimate is latched; later the normal follows, the tangent not
+    z_I = np.array([1.0, 0.0, 0.0])
+    law.obs_d_W = np.array([-1.2, 0.4, 0.3])
+    law.contact_s = 0.0
+    law.force(np.eye(3), p_E, p_E, Z3, Z3, Z3, z_W_I=z_I, airborne=1.0)
+    np.testing.assert_allclose(law.obs_ff_W, [-1.2, 0.4, 0.3], atol=1e-12)
+    law.contact_s = 10.0
+    law.obs_d_W = np.array([-2.5, 0.9, 0.3])  # the surface pushes back, a gust along y
+    law.force(np.eye(3), p_E, p_E, Z3, Z3, Z3, z_W_I=z_I, airborne=1.0)
+    np.testing.assert_allclose(law.obs_ff_W, [-2.5, 0.4, 0.3], atol=1e-12)
+    np.testing.assert_allclose(law.obs_ff_tip_W, [-1.3, 0.0, 0.0], atol=1e-12)
