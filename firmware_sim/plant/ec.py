@@ -25,6 +25,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .streams import plain
+
 BLOCK = 256
 
 
@@ -49,7 +51,7 @@ def ec_components(cfg, gap_m: float, tilt_rad: float, weld_distance_m: float, we
 
 class EddyCurrent:
     def __init__(self, cfg, dt_s: float, rng: np.random.Generator, weld_width_m: float) -> None:
-        self._cfg = cfg
+        self._cfg = plain(cfg)  # read at every sample: plain attributes
         self._rng = rng
         self._width = weld_width_m
         self._dir_l = cmath.exp(1j * cfg.liftoff_phase_rad)
@@ -60,6 +62,7 @@ class EddyCurrent:
         self._period_steps = 1.0 / (cfg.rate_hz * dt_s)
         self._n = 0
         self.next_k = 0
+        self.next_available_s = math.inf  # when the oldest queued item becomes available
         self._queue: deque[EcSample] = deque()
         self._noise: list[list[float]] = []
         self._row = 0
@@ -80,6 +83,7 @@ class EddyCurrent:
         w = self.signal(gap_m, tilt_rad, weld_d_m) + self._drift + noise
         t_avail = t_sample_s + self._cfg.latency_s
         self._queue.append(EcSample(self._n, t_sample_s, t_avail, w))
+        self.next_available_s = self._queue[0].t_available_s
         self._n += 1
         self.next_k = math.ceil(self._n * self._period_steps - 1e-9)
 
@@ -87,4 +91,5 @@ class EddyCurrent:
         out = []
         while self._queue and self._queue[0].t_available_s <= t_now_s + 1e-9:
             out.append(self._queue.popleft())
+        self.next_available_s = self._queue[0].t_available_s if self._queue else math.inf
         return out

@@ -17,6 +17,8 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from .streams import plain
+
 BLOCK = 256
 MOCAP_BODIES = ("othex", "ee")
 
@@ -36,13 +38,14 @@ class Mocap:
     def __init__(
         self, cfg, dt_s: float, rng: np.random.Generator, data, body_id: int, site_id: int
     ) -> None:
-        self._cfg = cfg
+        self._cfg = plain(cfg)  # read at every frame: plain attributes
         self._rng = rng
         self._data = data
         self._body, self._site = body_id, site_id
         self._period_steps = 1.0 / (cfg.rate_hz * dt_s)
         self._n = 0
         self.next_k = 0
+        self.next_available_s = math.inf  # when the oldest queued item becomes available
         self._queue: deque[MocapFrame] = deque()
         self._row = BLOCK
         self._normal = self._uniform = np.zeros(0)
@@ -71,6 +74,7 @@ class Mocap:
         self._queue.append(
             MocapFrame(self._n, t_capture_s, t_capture_s + cfg.latency_s, p, q, tracked)
         )
+        self.next_available_s = self._queue[0].t_available_s
         self._n += 1
         self.next_k = math.ceil(self._n * self._period_steps - 1e-9)
 
@@ -78,4 +82,5 @@ class Mocap:
         out = []
         while self._queue and self._queue[0].t_available_s <= t_now_s + 1e-9:
             out.append(self._queue.popleft())
+        self.next_available_s = self._queue[0].t_available_s if self._queue else math.inf
         return out

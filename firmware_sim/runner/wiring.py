@@ -126,6 +126,7 @@ class Wiring:
         self._tk3_line, self._imu_line, self._mocap_line, self._ec_line, self._arm_line = (
             self._delay[d].queue for d in ("tk3", "imu", "mocap", "ec", "arm")
         )
+        self._mocap_queue, self._ec_queue = plant.mocap, plant.ec  # their next_available_s
         scenario = plant.scenario
         self._imu_std = (scenario.imu.accel_noise_m_s2, scenario.imu.gyro_noise_rad_s)
         self._mocap_std = (scenario.mocap.position_noise_m, scenario.mocap.attitude_noise_rad)
@@ -142,8 +143,15 @@ class Wiring:
         t = plant.t_s
         if self.faults.update(plant.active_faults()):
             self._sync_emergencies()
-        mocap = self._mocap(t)
-        ec = self._ec_samples(t)
+        # (the sensors' queues are looked at only when something is due in them)
+        if t + 1e-9 >= self._mocap_queue.next_available_s or self._mocap_line:
+            mocap = self._mocap(t)
+        else:
+            mocap = []
+        if t + 1e-9 >= self._ec_queue.next_available_s or self._ec_line:
+            ec = self._ec_samples(t)
+        else:
+            ec = b""
         arm = b"".join(self._delay["arm"].pop_due(t)) if self._arm_line else b""
         tk3, made, sent = self._tk3(t)
         return Emission(mocap, ec, arm, tk3, made, sent)
