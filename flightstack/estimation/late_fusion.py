@@ -61,7 +61,9 @@ def carry_linear(history: History, s: int, B: np.ndarray, w: np.ndarray) -> None
     P[:, :, 6:9] = P[:, :, 6:9] @ np.swapaxes(A, 1, 2)
     P += np.swapaxes(P, 1, 2)
     P *= 0.5
-    history.P[idx] = P
+    view = isinstance(idx, slice)  # P and x are the history's own entries: no write-back
+    if not view:
+        history.P[idx] = P
     x = history.x[idx]
     x[:, 0:6] += dX[:, 0:6]
     x[:, 10:16] += dX[:, 9:15]
@@ -71,7 +73,8 @@ def carry_linear(history: History, s: int, B: np.ndarray, w: np.ndarray) -> None
     else:
         q = quat_mul(x[:, L.X_Q], quat_exp(dX[:, L.E_TH]))
         x[:, L.X_Q] = q / np.linalg.norm(q, axis=1, keepdims=True)
-    history.x[idx] = x
+    if not view:
+        history.x[idx] = x
 
 
 _FLOAT_ROWS = 12

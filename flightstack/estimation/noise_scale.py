@@ -20,6 +20,8 @@ configuration is the best the MoCap can do.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 MAD_TO_STD = 1.4826  # std of a Gaussian = 1.4826 * its median absolute deviation
@@ -50,7 +52,7 @@ class NoiseScale:
         """Record one pose's innovation ``y`` (6,), its predicted variances ``S_diag`` and the
         measurement variances ``R_diag`` they include; True when the scales were updated
         (every ``every`` poses, on the last ``window`` ones)."""
-        if not self.enabled or not (np.isfinite(y).all() and np.isfinite(S_diag).all()):
+        if not self.enabled or not all(map(math.isfinite, y.tolist() + S_diag.tolist())):
             return False
         i = self._n % self.window
         self._y[i] = y
