@@ -39,6 +39,8 @@ filterpy's unscented transform of the same points).
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 
 from ..model.robot_model import GRAVITY_M_S2
@@ -75,6 +77,10 @@ def _rotate_tensor(add_identity: bool) -> np.ndarray:
                 T[r, [0, 5, 10, 15], c] += 1.0
     return T.reshape(3, 48)
 
+
+# numpy's functions, bound once and called with positional outputs (the cheapest calls)
+_add, _sub, _mul, _div, _max = np.add, np.subtract, np.multiply, np.divide, np.maximum
+_sqrt, _cos, _sin, _atan2, _dot = np.sqrt, np.cos, np.sin, np.arctan2, np.dot
 
 _CONJ_LEFT_HAMILTON_T = _conj_left_hamilton_T()
 _ROTATE = _rotate_tensor(False)
@@ -148,6 +154,52 @@ class ImuProcess:
             self._Q3[i, i] = s_a2 / 3.0
         self._Qtmp = np.empty((n, n))
         self._Q_dt = None
+        self._views = self._make_views()
+
+    def _make_views(self) -> SimpleNamespace:
+        """Every slice and reshape of the work arrays that propagate_T uses, made once (a
+        view costs a numpy call too)."""
+        m, quat, O = self.m, self._quat, self._outer.reshape(16, 2 * self.m)
+        return SimpleNamespace(
+            B_out=self._B[9:],
+            C=self._C,
+            phi=self._phi,
+            sq=self._sq,
+            sq0=self._sq[0],
+            sq1=self._sq[1],
+            sq2=self._sq[2],
+            th=self._th,
+            s=self._s,
+            quat_w=quat[0],
+            quat_vec=quat[1:4],
+            quat_a=quat[:, None, :],
+            quat_b=quat[None, :, :],
+            outer=self._outer,
+            O_dq=O[:, None, m:],
+            O_e=O[:, None, :m],
+            f=self._f[None],
+            Of=self._Of,
+            Of48=self._Of.reshape(48, m),
+            h=self._h,
+            h_b=self._h[None],
+            Oh=self._Oh,
+            Oh48=self._Oh.reshape(48, m),
+            K_flat=self._K.reshape(-1),
+            Y0=self._Y[:, 0:1],
+            X_pv=self.X_T[0:6],
+            X_th=self.X_T[L.E_TH],
+            dq0=quat[:, m],
+            q_e_a=quat[:, None, :m],
+            dq_b=quat[None, :, m:],
+            HT=self._HT.reshape(4, 16),
+            pq16=self._pq.reshape(16, m),
+            u=self._qrel[1:4],
+            usq=self._usq,
+            usq0=self._usq[0],
+            usq1=self._usq[1],
+            usq2=self._usq[2],
+            qrel_w=self._qrel[0],
+        )
 
     def propagate(
         self,
@@ -170,12 +222,12 @@ class ImuProcess:
     ) -> np.ndarray:
         """:meth:`propagate`, returning the errors as columns: ``X_T`` (15, m), a view of a
         buffer that the next call overwrites."""
-        m, X_T = self.m, self.X_T
+        v = self._views
         X = x.tolist()
         gx, gy, gz = gyro_R.tolist()
         ax, ay, az = acc_R.tolist()
         # everything linear in the errors, in one product
-        W, c, C = self._W, self._c, self._C
+        W, c = self._W, self._c
         if dt_s != self._W_dt:
             self._W_dt = dt_s
             for k in range(3):
@@ -184,30 +236,27 @@ class ImuProcess:
         h = 0.5 * dt_s
         c[1, 0], c[3, 0], c[5, 0] = (gx - X[10]) * h, (gy - X[11]) * h, (gz - X[12]) * h
         c[6, 0], c[7, 0], c[8, 0] = ax - X[13], ay - X[14], az - X[15]
-        np.matmul(W, chi.T, out=self._B[9:])
-        C += c
+        _dot(W, chi.T, v.B_out)
+        _add(v.C, c, v.C)
         # the 62 unit quaternions exp(phi): attitude errors, then rotation increments, from
         # the half vectors phi/2 (exact scalings by 2, one call fewer than from phi)
-        phi, sq, th, s, quat = self._phi, self._sq, self._th, self._s, self._quat
-        np.multiply(phi, phi, out=sq)
-        np.add(sq[0], sq[1], out=th)
-        th += sq[2]
-        np.sqrt(th, out=th)  # th/2
-        np.cos(th, out=quat[0])
-        np.sin(th, out=s)
+        phi, th, s = v.phi, v.th, v.s
+        _mul(phi, phi, v.sq)
+        _add(v.sq0, v.sq1, th)
+        _add(th, v.sq2, th)
+        _sqrt(th, th)  # th/2
+        _cos(th, v.quat_w)
+        _sin(th, s)
         # sin(th/2)/(th/2) on phi/2; where th ~ 0 the vector part is ~0 too, so the guard's
         # error is nil.
-        np.maximum(th, 0.5 * _EPS_NORM, out=th)
-        s /= th
-        np.multiply(phi, s, out=quat[1:4])
-        q_e, dq = quat[:, :m], quat[:, m:]
-        outer = self._outer
-        np.multiply(quat[:, None, :], quat[None, :, :], out=outer)
-        O = outer.reshape(16, 2 * m)
+        _max(th, 0.5 * _EPS_NORM, out=th)
+        _div(s, th, s)
+        _mul(phi, s, v.quat_vec)
+        _mul(v.quat_a, v.quat_b, v.outer)
         # specific force through both rotations: a_W - g_W = R(q) R(dtheta) (f + R(dq) f) / 2
-        np.multiply(O[:, None, m:], self._f[None], out=self._Of)
-        np.matmul(_ROTATE_PLUS_I, self._Of.reshape(48, m), out=self._h)
-        np.multiply(O[:, None, :m], self._h[None], out=self._Oh)
+        _mul(v.O_dq, v.f, v.Of)
+        _dot(_ROTATE_PLUS_I, v.Of48, v.h)
+        _mul(v.O_e, v.h_b, v.Oh)
         # [dp; dv] = lin + [dt^2/4; dt/2] R(q) R(dtheta) (f + R(dq) f), relative to point 0
         w, i, j, k = X[6:10]
         r = (
@@ -216,35 +265,34 @@ class ImuProcess:
             2 * (i * k - w * j), 2 * (j * k + w * i), 1 - 2 * (i * i + j * j),
         )  # fmt: skip
         a, b = 0.25 * dt_s * dt_s, 0.5 * dt_s
-        self._K.ravel()[:] = [a * e for e in r] + [b * e for e in r]
-        np.matmul(self._K, _ROTATE, out=self._Mt)
+        v.K_flat[:] = [a * e for e in r] + [b * e for e in r]
+        _dot(self._K, _ROTATE, self._Mt)
         Y = self._Y
-        np.matmul(self._Mt, self._Oh.reshape(48, m), out=Y)
-        Y += self._lin
-        np.subtract(Y, Y[:, 0:1], out=X_T[0:6])
+        _dot(self._Mt, v.Oh48, Y)
+        _add(Y, self._lin, Y)
+        _sub(Y, v.Y0, v.X_pv)
         # attitude errors: log(dq_0^-1 * exp(dtheta) * dq), one bilinear map of the pairs
         # (exp(dtheta), dq) whose coefficients are linear in conj(dq_0)
-        dw, dx, dy, dz = dq[:, 0].tolist()
+        dw, dx, dy, dz = v.dq0.tolist()
         cq = self._conj_dq0
         cq[0], cq[1], cq[2], cq[3] = dw, -dx, -dy, -dz
-        np.matmul(cq, _CONJ_LEFT_HAMILTON_T, out=self._HT)
-        pq = self._pq
-        np.multiply(q_e[:, None, :], dq[None, :, :], out=pq)
-        qrel = self._qrel
-        np.matmul(self._HT.reshape(4, 16), pq.reshape(16, m), out=qrel)
-        u, usq, nrm, kk = qrel[1:4], self._usq, self._n, self._k
-        np.multiply(u, u, out=usq)
-        np.add(usq[0], usq[1], out=nrm)
-        nrm += usq[2]
-        np.sqrt(nrm, out=nrm)
-        np.arctan2(nrm, qrel[0], out=kk)
-        np.maximum(nrm, _EPS_NORM, out=nrm)
-        kk /= nrm
-        kk *= 2.0
-        np.multiply(u, kk, out=X_T[L.E_TH])
+        _dot(cq, _CONJ_LEFT_HAMILTON_T, self._HT)
+        _mul(v.q_e_a, v.dq_b, self._pq)
+        qrel, nrm, kk = self._qrel, self._n, self._k
+        _dot(v.HT, v.pq16, qrel)
+        u = v.u
+        _mul(u, u, v.usq)
+        _add(v.usq0, v.usq1, nrm)
+        _add(nrm, v.usq2, nrm)
+        _sqrt(nrm, nrm)
+        _atan2(nrm, v.qrel_w, kk)
+        _max(nrm, _EPS_NORM, out=nrm)
+        _div(kk, nrm, kk)
+        _mul(kk, 2.0, kk)
+        _mul(u, kk, v.X_th)
         # the central point itself (chi_0 = 0): Y[:, 0] holds its (a_W - g_W) dt^2/4 ...
         px, py, pz, vx, vy, vz = X[0:6]
-        ppx, ppy, ppz, pvx, pvy, pvz = Y[:, 0].tolist()
+        ppx, ppy, ppz, pvx, pvy, pvz = v.Y0.ravel().tolist()
         gdt = _G_Z * dt_s  # g_W dt (along z)
         x[0:10] = (
             px + dt_s * vx + ppx,
@@ -258,7 +306,7 @@ class ImuProcess:
             w * dy - i * dz + j * dw + k * dx,
             w * dz + i * dy - j * dx + k * dw,
         )
-        return X_T
+        return self.X_T
 
     def add_noise(self, P: np.ndarray, dt_s: float) -> None:
         """``P += Q(dt)`` in place (``Q`` kept for the last ``dt``: it is nearly always 1 ms)."""
@@ -270,4 +318,4 @@ class ImuProcess:
             Qt *= dt_s
             Qt += self._Q1
             Qt *= dt_s
-        P += Qt
+        _add(P, Qt, P)

@@ -38,16 +38,15 @@ class SigmaPoints:
         self.Wc.flags.writeable = False
         self.L = np.zeros((n, n))  # Cholesky factor of the last call
         self.chi = np.zeros((self.n_sigma, n))  # error sigma points of the last call
+        self._plus, self._minus = self.chi[1 : n + 1], self.chi[n + 1 :]
 
     def generate(self, P: np.ndarray) -> np.ndarray:
         """Error sigma points (2n+1, n) of ``N(0, P)`` into ``self.chi``; also keeps ``L``."""
         L, info = lapack.dpotrf(P, lower=1, clean=1)
         if info != 0:
             raise NotPositiveDefinite(f"covariance is not positive definite (dpotrf {info})")
-        n = self.n
         # LAPACK's factor is in Fortran order: its transpose is contiguous, as the rows are
-        plus = self.chi[1 : n + 1]
-        np.multiply(L.T, self.gamma, out=plus)
-        np.negative(plus, out=self.chi[n + 1 :])
+        np.multiply(L.T, self.gamma, self._plus)
+        np.negative(self._plus, self._minus)
         self.L = L
         return self.chi

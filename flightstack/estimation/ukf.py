@@ -20,6 +20,8 @@ from . import layout as L
 from .process import ImuProcess
 from .sigma import NotPositiveDefinite, SigmaPoints
 
+_dot, _sub, _mul = np.dot, np.subtract, np.multiply  # called with positional outputs
+
 
 class ErrorStateUkf:
     def __init__(self, sigma: SigmaPoints, process: ImuProcess):
@@ -41,6 +43,9 @@ class ErrorStateUkf:
         self._Wc = np.array(sigma.Wc)
         self._D = np.zeros((n, n))
         self._inv_2gamma = 0.5 / sigma.gamma
+        self._mean_col = self._mean[:, None]
+        self._X_plus, self._X_minus = self._X_T[:, 1 : n + 1], self._X_T[:, n + 1 :]
+        self._Y_T_T = self._Y_T.T
 
     def set_state(self, x: np.ndarray, P: np.ndarray) -> None:
         self.x[:] = x
@@ -56,10 +61,10 @@ class ErrorStateUkf:
         X = self.process.propagate_T(self.x, chi, gyro_R, acc_R, dt_s)
         # unscented transform of the errors (the bias rows pass through unchanged)
         mean, Y = self._mean, self._Y_T
-        np.matmul(X, sigma.Wm, out=mean)
-        np.subtract(X, mean[:, None], out=Y)
-        np.multiply(Y, self._Wc, out=self._Yw_T)
-        np.matmul(self._Yw_T, Y.T, out=self.P)
+        _dot(X, sigma.Wm, mean)
+        _sub(X, self._mean_col, Y)
+        _mul(Y, self._Wc, self._Yw_T)
+        _dot(self._Yw_T, self._Y_T_T, self.P)
         if transition:
             self._regress_transition()
         self.process.add_noise(self.P, dt_s)
@@ -70,18 +75,16 @@ class ErrorStateUkf:
 
         This is ``P_{k+1,k} P_k^-1`` for the symmetric sigma set (chi = +/- gamma L e_k).
         """
-        n = L.N_ERROR
-        X = self._X_T
         D_T = self._D
-        np.subtract(X[:, 1 : n + 1], X[:, n + 1 :], out=D_T)
-        D_T *= self._inv_2gamma
+        _sub(self._X_plus, self._X_minus, D_T)
+        _mul(D_T, self._inv_2gamma, D_T)
         # F = D^T L^-1 through the triangular inverse (dtrtri, 4 µs). Not a triangular solve:
         # OpenBLAS runs dtrtrs/dtrsm on its worker threads even at 15x15, and a hand-off to a
         # thread that is not scheduled costs milliseconds on a loaded two-core computer.
         L_inv, info = lapack.dtrtri(self.sigma.L, lower=1)
         if info != 0:
             raise NotPositiveDefinite(f"singular Cholesky factor (dtrtri {info})")
-        np.matmul(D_T, L_inv, out=self.F)
+        _dot(D_T, L_inv, self.F)
 
     def _fold_mean(self, dx: np.ndarray) -> None:
         """Reset: nominal state ``[+]`` the mean error (which is then zero)."""
