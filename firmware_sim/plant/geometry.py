@@ -46,7 +46,7 @@ def quat_from_rot(R: np.ndarray) -> np.ndarray:
         s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
         q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
     q = np.array(q)
-    q /= np.linalg.norm(q)
+    q /= math.sqrt(q.dot(q))  # (what np.linalg.norm computes for a vector)
     return -q if q[0] < 0.0 else q
 
 

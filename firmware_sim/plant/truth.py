@@ -1,7 +1,7 @@
 """Ground truth for metrics and tests: what the real robot would not tell the stack.
 
-Computed on demand from a scratch copy of the simulation state (one ``mj_forward`` there), so
-that looking at the truth never perturbs the run.
+Computed on demand from a scratch copy of the simulation state (its integration state, then one
+``mj_forward`` there), so that looking at the truth never perturbs the run.
 """
 
 from __future__ import annotations
@@ -12,6 +12,9 @@ import mujoco
 import numpy as np
 
 from .geometry import quat_from_rot
+
+_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+_XBODY = mujoco.mjtObj.mjOBJ_XBODY
 
 
 @dataclass(frozen=True)
@@ -46,12 +49,15 @@ class Truth:
 
 def compute_truth(plant, scratch: mujoco.MjData) -> Truth:
     m, ids = plant.model, plant.ids
-    mujoco.mj_copyData(scratch, m, plant.data)
+    # The integration state is everything mj_forward reads: copying it (not the whole
+    # data, ~1 MB) gives the same results bit for bit.
+    mujoco.mj_copyState(m, plant.data, scratch, _STATE)
     mujoco.mj_forward(m, scratch)
     d = scratch
-    q_arm = d.qpos[ids.q_arm_qpos].copy()
-    q_motor = d.qpos[ids.q_motor_qpos].copy()
-    s = float(d.qpos[ids.spring_qpos])
+    qpos = d.qpos
+    q_arm = qpos[ids.q_arm_qpos]  # (index lists: copies)
+    q_motor = qpos[ids.q_motor_qpos]
+    s = float(qpos[ids.spring_qpos])
     normal = friction = 0.0
     feet = 0
     ncon = d.ncon
@@ -65,16 +71,17 @@ def compute_truth(plant, scratch: mujoco.MjData) -> Truth:
                 friction += float(np.hypot(force[1], force[2]))
             elif ids.ground in g and g & ids.feet:
                 feet += 1
-    tip_center = d.geom_xpos[ids.tip_geom]
-    z_probe = d.geom_xmat[ids.tip_geom].reshape(3, 3)[:, 2]
+    tip = ids.tip_geom
+    tip_mat = d.geom_xmat[tip].tolist()
     pipe = plant.pipe
     gap, tilt, weld_d, axial, angle = pipe.probe_coordinates(
-        tip_center, z_probe, plant.tip_radius_m
+        d.geom_xpos[tip].tolist(), (tip_mat[2], tip_mat[5], tip_mat[8]), plant.tip_radius_m
     )
-    clearance = min(pipe.distance(p) for p in d.site_xpos[ids.rotors].tolist())
+    site_xpos = d.site_xpos
+    clearance = min(pipe.distance(p) for p in site_xpos[ids.rotors].tolist())
     clearance -= plant.prop_radius_m
     vel = np.zeros(6)
-    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, ids.othex, vel, 1)
+    mujoco.mj_objectVelocity(m, d, _XBODY, ids.othex, vel, 1)
     R_W_R = d.xmat[ids.othex].reshape(3, 3)
     return Truth(
         t_s=plant.t_s,
@@ -87,9 +94,9 @@ def compute_truth(plant, scratch: mujoco.MjData) -> Truth:
         q_motor_rad=q_motor,
         deflection_rad=q_arm - plant.J_AM @ q_motor,
         element_deflection_rad=plant.J_AM_inv @ q_arm - q_motor,
-        p_W_E=d.site_xpos[ids.ee_site].copy(),
+        p_W_E=site_xpos[ids.ee_site].copy(),
         q_W_E=quat_from_rot(d.site_xmat[ids.ee_site].reshape(3, 3)),
-        p_W_tip=d.site_xpos[ids.tip_site].copy(),
+        p_W_tip=site_xpos[ids.tip_site].copy(),
         spring_compression_m=s,
         spring_force_n=plant.spring_preload_n + plant.spring_k_n_per_m * s,
         contact_force_n=normal,
