@@ -49,10 +49,7 @@ class History:
         self.x[i] = x
         self.P[i] = P
         self.F[i] = F
-        u = self.u[i]
-        u[0:3] = gyro_R
-        u[3:6] = acc_R
-        u[6] = dt_s
+        self.u[i] = (*gyro_R, *acc_R, dt_s)
         return self.head
 
     @property

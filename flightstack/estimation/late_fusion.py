@@ -48,7 +48,7 @@ def carry_linear(history: History, s: int, B: np.ndarray, w: np.ndarray) -> None
     MB[0] = B
     F = history.F[idx]
     for k in range(1, m):
-        np.matmul(F[k], MB[k - 1], out=MB[k])
+        np.dot(F[k], MB[k - 1], out=MB[k])
     dX = MB @ w  # (m, 15)
     P = history.P[idx]
     P -= MB @ np.swapaxes(MB, 1, 2)

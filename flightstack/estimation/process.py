@@ -224,8 +224,9 @@ class ImuProcess:
         buffer that the next call overwrites."""
         v = self._views
         X = x.tolist()
-        gx, gy, gz = gyro_R.tolist()
-        ax, ay, az = acc_R.tolist()
+        # the inputs: arrays, or plain floats (the estimator's 1 kHz path)
+        gx, gy, gz = gyro_R.tolist() if type(gyro_R) is np.ndarray else gyro_R
+        ax, ay, az = acc_R.tolist() if type(acc_R) is np.ndarray else acc_R
         # everything linear in the errors, in one product
         W, c = self._W, self._c
         if dt_s != self._W_dt:

@@ -54,8 +54,8 @@ class ErrorStateUkf:
     def predict(
         self, gyro_R: np.ndarray, acc_R: np.ndarray, dt_s: float, transition: bool = False
     ) -> None:
-        """One step over ``dt_s`` with the (step-averaged) IMU sample; raises
-        :class:`~.sigma.NotPositiveDefinite` if ``P`` broke down."""
+        """One step over ``dt_s`` with the (step-averaged) IMU sample (arrays, or three plain
+        floats each); raises :class:`~.sigma.NotPositiveDefinite` if ``P`` broke down."""
         sigma = self.sigma
         chi = sigma.generate(self.P)
         X = self.process.propagate_T(self.x, chi, gyro_R, acc_R, dt_s)

@@ -120,13 +120,11 @@ class VehicleEstimator:
         self.consecutive_rejects = 0
         self.sticky = 0  # bits NAN_RESET, IMU_GAP, MOCAP_REJECTED, MOCAP_TOO_LATE (an int)
         self.last_reset_reason = ""
-        self._gyro = np.zeros(3)  # newest IMU sample
-        self._acc = np.zeros(3)
-        self._gyro_l = [0.0, 0.0, 0.0]  # the same as plain floats
+        self._gyro_l = [0.0, 0.0, 0.0]  # newest IMU sample (plain floats)
         self._acc_l = [0.0, 0.0, 0.0]
         self._have_sample = False
-        self._u_gyro = np.zeros(3)  # step-averaged input
-        self._u_acc = np.zeros(3)
+        self._u_gyro = (0.0, 0.0, 0.0)  # step-averaged input
+        self._u_acc = (0.0, 0.0, 0.0)
         self._R = np.eye(3)
         self._f = np.zeros(3)
         self._a = np.zeros(3)
@@ -161,8 +159,8 @@ class VehicleEstimator:
             self.counters.imu_gaps += 1
             self.sticky |= _IMU_GAP
         (g0, g1, g2), (a0, a1, a2) = self._gyro_l, self._acc_l
-        self._u_gyro[:] = ((g0 + g[0]) * 0.5, (g1 + g[1]) * 0.5, (g2 + g[2]) * 0.5)
-        self._u_acc[:] = ((a0 + a[0]) * 0.5, (a1 + a[1]) * 0.5, (a2 + a[2]) * 0.5)
+        self._u_gyro = ((g0 + g[0]) * 0.5, (g1 + g[1]) * 0.5, (g2 + g[2]) * 0.5)
+        self._u_acc = ((a0 + a[0]) * 0.5, (a1 + a[1]) * 0.5, (a2 + a[2]) * 0.5)
         t_prev = self.t_s
         self._take_sample(t_s, g, a)
         # A gap longer than one step is bridged in equal sub-steps with the input held, so
@@ -187,8 +185,8 @@ class VehicleEstimator:
 
     def _take_sample(self, t_s: float, gyro_R: list[float], acc_R: list[float]) -> None:
         self.t_s = t_s
-        self._gyro[:] = self._gyro_l = gyro_R
-        self._acc[:] = self._acc_l = acc_R
+        self._gyro_l = gyro_R
+        self._acc_l = acc_R
         self._have_sample = True
 
     def _finite(self) -> bool:
@@ -296,7 +294,7 @@ class VehicleEstimator:
         self.ukf.F[:] = np.eye(L.N_ERROR)
         self.t_s = t0
         self.history.clear()
-        self.history.push(t0, self.ukf.x, self.ukf.P, self.ukf.F, self._gyro, self._acc, 0.0)
+        self.history.push(t0, self.ukf.x, self.ukf.P, self.ukf.F, self._gyro_l, self._acc_l, 0.0)
         self.initialised = True
         self.updates_since_init = 1
         self.consecutive_rejects = 0
@@ -336,12 +334,12 @@ class VehicleEstimator:
 
     def omega_R(self) -> np.ndarray:
         """Angular velocity (rad/s, R): the newest gyro sample minus the bias estimate."""
-        return self._gyro - self.ukf.x[L.X_BG]
+        return np.array(self._gyro_l) - self.ukf.x[L.X_BG]
 
     def a_W(self) -> np.ndarray:
         """Acceleration (m/s^2, W), gravity removed: R (acc - b_a) + g."""
         rot_into(self.ukf.x[L.X_Q], self._R)
-        np.subtract(self._acc, self.ukf.x[L.X_BA], out=self._f)
+        np.subtract(self._acc_l, self.ukf.x[L.X_BA], out=self._f)
         np.matmul(self._R, self._f, out=self._a)
         return self._a + G_W
 
