@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -111,6 +112,13 @@ class VehicleEstimator:
             h.attitude_std_max_rad**2,
         )
         self._linear = mc.late_fusion == "linear"
+        self._limits = SimpleNamespace(  # what flag_bits reads at 1 kHz, looked up once
+            imu_stale_s=imu.stale_s,
+            mocap_stale_s=mc.stale_s,
+            min_updates=cfg.init.min_updates,
+            gyro_bias_max=imu.gyro_bias_max_rad_s,
+            acc_bias_max=imu.acc_bias_max_m_s2,
+        )
         self._P_diag = self.ukf.P.reshape(-1)[:: L.N_ERROR + 1]  # a view: P's diagonal
         self.counters = Counters()
         self.initialised = False
@@ -352,7 +360,8 @@ class VehicleEstimator:
         """``(omega_R, a_W)`` as :meth:`omega_R` and :meth:`a_W`, from the state ``X`` as 16
         plain floats (the 1 kHz output: numpy's per-call cost exceeds the arithmetic)."""
         g0, g1, g2 = self._gyro_l
-        f0, f1, f2 = (a - b for a, b in zip(self._acc_l, X[13:16], strict=True))
+        a0, a1, a2 = self._acc_l
+        f0, f1, f2 = a0 - X[13], a1 - X[14], a2 - X[15]
         w, x, y, z = X[6:10]
         omega = (g0 - X[10], g1 - X[11], g2 - X[12])
         a_W = (
@@ -378,15 +387,15 @@ class VehicleEstimator:
 
     def flag_bits(self, t_now_s: float) -> int:
         """:meth:`flags` as a plain int (cheaper at 1 kHz than the enum's operators)."""
-        cfg = self.cfg
+        lim = self._limits
         f = self.sticky
-        if t_now_s - self.t_s > cfg.imu.stale_s:
+        if t_now_s - self.t_s > lim.imu_stale_s:
             f |= _IMU_STALE
         if not self.initialised:
             return f | _NOT_INITIALISED
-        if self.updates_since_init < cfg.init.min_updates:
+        if self.updates_since_init < lim.min_updates:
             f |= _CONVERGING
-        if t_now_s - self.t_pose_s > cfg.mocap.stale_s:
+        if t_now_s - self.t_pose_s > lim.mocap_stale_s:
             f |= _MOCAP_STALE
         d = self._P_diag.tolist()
         var_p, var_v, var_a = self._var_max
@@ -396,7 +405,7 @@ class VehicleEstimator:
             f |= _MOCAP_NOISE_ADAPTED
         b = self.ukf.x.tolist()
         b_g, b_a = max(map(abs, b[10:13])), max(map(abs, b[13:16]))
-        if b_g > cfg.imu.gyro_bias_max_rad_s or b_a > cfg.imu.acc_bias_max_m_s2:
+        if b_g > lim.gyro_bias_max or b_a > lim.acc_bias_max:
             f |= _BIAS_LIMIT
         return f
 
