@@ -114,6 +114,7 @@ control:
     contact_observer_rad_s: 0.0             # rad/s, its bandwidth (6 tried; arm modes 16-19)
     contact_observer_fraction: 0.9
     contact_observer_limit_n: 6.0
+    contact_kp_extra_n_per_m: 0.0
     contact_observer_tangent_fraction: 0.0    # in contact, with the free-flight part
     contact_friction_coeff: 0.3             # the mission's tip-on-steel friction
     error_limit_m: [0.5, 0.5, 0.5]          # at most 4 N of P action per axis

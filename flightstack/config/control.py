@@ -69,6 +69,9 @@ class PositionControlConfig:
         "in flight with the observer: share of the change of the external force along the "
         "surface that is cancelled in contact",
     )
+    contact_kp_extra_n_per_m: float = param(
+        "N/m", 0.0, 200.0, "in contact: added to K_P along the surface normal z_I"
+    )
     contact_friction_coeff: float = param(
         "-",
         0.0,

@@ -47,6 +47,7 @@ class PositionParams:
     observer_fraction: float = 1.0  # ... share of the normal force change cancelled
     observer_limit_n: float = 0.0  # ... bound of the normal feed-forward
     observer_tangent_fraction: float = 0.0  # ... share of the tangential change cancelled
+    contact_kp_extra_n_per_m: float = 0.0  # in contact: more K_P along z_I
     friction_coeff: float = 0.0  # ... Coulomb coefficient of the friction feed-forward
 
 
@@ -100,6 +101,7 @@ def control_params(cfg: Any) -> ControlParams:
             observer_fraction=float(p.contact_observer_fraction),
             observer_limit_n=float(p.contact_observer_limit_n),
             observer_tangent_fraction=float(p.contact_observer_tangent_fraction),
+            contact_kp_extra_n_per_m=float(p.contact_kp_extra_n_per_m),
             friction_coeff=float(p.contact_friction_coeff),
         ),
         attitude=AttitudeParams(

@@ -150,6 +150,10 @@ class PositionLaw:
             + p.kp_n_per_m * e
             + p.ki_n_per_m_s * s.sigma_W
         )
+        if z_W_I is not None and p.contact_kp_extra_n_per_m > 0.0:
+            # in contact, a stiffer normal: the tip rests on the surface, the holder spring
+            # and the arm are in series with the loop (the planner's check proves it)
+            f_W = f_W + (p.contact_kp_extra_n_per_m * float(e @ z_W_I)) * z_W_I
         self.obs_ff_W = self.obs_ff_tip_W = _ZERO3
         if z_W_I is not None and (p.contact_force_n > 0.0 or p.observer_rad_s > 0.0):
             x = min(1.0, self.contact_s / p.contact_force_ramp_s)

@@ -195,7 +195,7 @@ class Planner:
         (see :mod:`flightstack.control.position`)."""
         pos = self.params.position
         kp = np.asarray(pos.kp_n_per_m)
-        k_n = (n_in * n_in) @ kp
+        k_n = (n_in * n_in) @ kp + pos.contact_kp_extra_n_per_m
         m = self.model
         # the feed-forward ramps in over the push (the controller's ramp at the push's speed)
         x = np.clip(depth / self.depth, 0.0, 1.0) if self.depth > 0.0 else (depth > 0.0) * 1.0

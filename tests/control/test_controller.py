@@ -213,3 +213,21 @@ def test_in_free_flight_the_observer_cancels_the_whole_external_force_only_off_t
     law.force(np.eye(3), p_E, p_E, Z3, Z3, Z3, z_W_I=z_I, airborne=1.0)
     np.testing.assert_allclose(law.obs_ff_W, [-2.5, 0.4, 0.3], atol=1e-12)
     np.testing.assert_allclose(law.obs_ff_tip_W, [-1.3, 0.0, 0.0], atol=1e-12)
+
+
+def test_in_contact_the_extra_normal_gain_acts_along_the_normal_only(model, params):
+    """``contact_kp_extra_n_per_m`` adds ``k e_n z_I`` in contact, nothing out of contact."""
+    kx = 40.0
+    stiff = VehicleController(
+        model, replace(params, position=replace(params.position, contact_kp_extra_n_per_m=kx))
+    ).position
+    plain = VehicleController(model, params).position
+    p_E = _tip(model)
+    e = np.array([0.004, -0.002, 0.001])
+    z_I = np.array([0.6, 0.0, -0.8])
+    for law in (stiff, plain):
+        law.contact_s = 10.0
+    f = [law.force(np.eye(3), p_E + e, p_E, Z3, Z3, Z3, z_W_I=z_I) for law in (stiff, plain)]
+    np.testing.assert_allclose(f[0] - f[1], kx * float(e @ z_I) * z_I, atol=1e-12)
+    free = [law.force(np.eye(3), p_E + e, p_E, Z3, Z3, Z3) for law in (stiff, plain)]
+    np.testing.assert_allclose(free[0], free[1], atol=1e-12)
