@@ -20,9 +20,10 @@ position), random walks on the biases. No allocation per call.
 
 Layout and cost. numpy costs about a microsecond per call on arrays this small, whatever
 their size, and more when the innermost loop is short (a quaternion's 4 components): so the
-points are held as columns (components x points, see :mod:`.sigma`), every kernel runs
-along rows of 31 or 62 points, and the work is grouped into as few calls as the formulas
-allow:
+propagated points are held as columns (components x points: the sigma points come in as
+rows and the first product transposes them for free), every kernel runs along rows of 31 or
+62 points, and the work is grouped into as few calls as the formulas allow (the work arrays
+are made once, with every view of them, and shared where one is used up before the next):
 
 * everything linear in the error: one product ``W chi`` gives the attitude errors, the
   rotation increments, the specific forces and the linear part of the position and
@@ -129,11 +130,11 @@ class ImuProcess:
         self._outer = np.empty((4, 4, 2 * m))
         self._Of = np.empty((16, 3, m))
         self._h = np.empty((3, m))
-        self._Oh = np.empty((16, 3, m))
+        self._Oh = self._Of  # the same memory: Of is used up before Oh is written
         self._K = np.zeros((6, 3))
         self._Mt = np.empty((6, 48))
         self._Y = np.empty((6, m))
-        self._pq = np.empty((4, 4, m))
+        self._pq = self._outer.reshape(-1)[: 16 * m].reshape(4, 4, m)  # outer's, used up
         self._conj_dq0 = np.empty(4)
         self._HT = np.empty(64)
         self._qrel = np.empty((4, m))
