@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.arm import arm_transforms
+from ..model.arm import arm_transforms, arm_transforms_batch
 from ..model.robot_model import GRAVITY_M_S2, RobotModel
 from .small import cross3
 
@@ -101,6 +101,25 @@ def arm_terms(model: RobotModel, q_arm: np.ndarray) -> ArmTerms:
         R_R_E=T_R_E[:3, :3].copy(),
         J_A_R=J,
     )
+
+
+def arm_mass_terms_batch(model: RobotModel, q_arm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ``com_R_m`` (N, 3) and ``M22_R`` (N, 3, 3) of :func:`arm_terms` for ``N``
+    configurations ``q_arm`` (N, 2) at once (the same sums, batched)."""
+    mix, m, c_rod, J_R = _constants(model)
+    T_R_B, T_R_J1, T_R_J2, T_R_E = arm_transforms_batch(model, q_arm)
+    origins = np.stack([T_R_B[:, :3, 3], T_R_J1[:, :3, 3], T_R_J2[:, :3, 3], T_R_E[:, :3, 3]], 1)
+    p = np.einsum("kj,njc->nkc", mix, origins)  # (N, 4, 3) point masses
+    com = np.einsum("k,nkc->nc", m, p) / model.total_mass_kg
+    x = np.stack([T_R_J1[:, :3, 0], T_R_J2[:, :3, 0], T_R_J2[:, :3, 0]], 1)  # (N, 3, 3)
+    scalar = np.einsum("k,nkc,nkc->n", m, p, p) + float(c_rod.sum())
+    M22 = (
+        J_R
+        + scalar[:, None, None] * _EYE3
+        - np.einsum("k,nka,nkb->nab", m, p, p)
+        - np.einsum("k,nka,nkb->nab", c_rod, x, x)
+    )
+    return com, M22
 
 
 class ArmTermsCache:

@@ -51,6 +51,30 @@ def arm_transforms(model: RobotModel, q_arm: np.ndarray) -> tuple[np.ndarray, ..
     return tuple(T)
 
 
+def arm_transforms_batch(model: RobotModel, q_arm: np.ndarray) -> tuple[np.ndarray, ...]:
+    """:func:`arm_transforms` of ``N`` configurations at once: ``q_arm`` (N, 2) -> four
+    (N, 4, 4) stacks (the trajectory check runs it on every knot of a plan)."""
+    q = np.asarray(q_arm, dtype=float).reshape(-1, 2)
+    n = q.shape[0]
+    T = [np.broadcast_to(model.T_R_B, (n, 4, 4))]
+    for i in range(2):
+        a, alpha, d, off = model.dh[i]
+        th = q[:, i] + off
+        ct, st = np.cos(th), np.sin(th)
+        ca, sa = np.cos(alpha), np.sin(alpha)
+        A = np.zeros((n, 4, 4))
+        A[:, 0, 0], A[:, 0, 1], A[:, 0, 2], A[:, 0, 3] = ct, -st * ca, st * sa, a * ct
+        A[:, 1, 0], A[:, 1, 1], A[:, 1, 2], A[:, 1, 3] = st, ct * ca, -ct * sa, a * st
+        A[:, 2, 1], A[:, 2, 2], A[:, 2, 3] = sa, ca, d
+        A[:, 3, 3] = 1.0
+        T.append(T[-1] @ A)
+    T_J2_E = np.eye(4)
+    T_J2_E[:3, :3] = R_J2_E
+    T_J2_E[0, 3] = model.tool_length_m
+    T.append(T[-1] @ T_J2_E)
+    return tuple(T)
+
+
 def ee_pose_R(model: RobotModel, q_arm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(p_R_E, R_R_E)``: the probe tip pose in the vehicle frame."""
     T_R_E = arm_transforms(model, q_arm)[-1]

@@ -13,8 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.arm_terms import arm_terms
-from ..model.arm import within_joint_limits
+from ..control.arm_terms import arm_mass_terms_batch
 from ..model.feasibility import input_margin
 from ..model.robot_model import GRAVITY_M_S2, RobotModel
 from ..model.so3 import quat_to_rot
@@ -25,22 +24,26 @@ def check_trajectory(model: RobotModel, traj: Trajectory, margin: float = 0.0) -
     """Problems found (empty if none), each naming the first knot where it occurs."""
     problems: list[str] = []
     R = quat_to_rot(traj.q_W_R)
-    bad_joint = next(
-        (i for i in range(traj.n) if not within_joint_limits(model, traj.q_arm[i])), None
-    )
-    if bad_joint is not None:
+    q = traj.q_arm
+    outside = np.any((q < model.q_min_rad) | (q > model.q_max_rad), axis=1)
+    if outside.any():
+        bad_joint = int(np.argmax(outside))
         problems.append(
             f"knot {bad_joint} (t = {traj.t_s[bad_joint]:.3f} s): joints "
             f"{np.round(traj.q_arm[bad_joint], 4).tolist()} outside the limits"
         )
     # Wrench of every knot (the arm terms are the ones the controller uses), then the margins
-    # of all knots in one call.
+    # of all knots in one call; all batched: the flight task checks a whole plan (~13000
+    # knots) in one cycle, knot by knot that took 0.6 s.
+    m_tot = model.total_mass_kg
+    g1_W = m_tot * GRAVITY_M_S2 * np.array([0.0, 0.0, 1.0])
+    com, M22 = arm_mass_terms_batch(model, q)
     wrench = np.empty((traj.n, 6))
-    g1_W = model.total_mass_kg * GRAVITY_M_S2 * np.array([0.0, 0.0, 1.0])
-    for i in range(traj.n):
-        t = arm_terms(model, traj.q_arm[i])
-        wrench[i, :3] = R[i].T @ (g1_W + model.total_mass_kg * traj.a_W_R[i])
-        wrench[i, 3:] = t.g2_R(R[i]) + t.M22_R @ traj.domega_R[i]
+    wrench[:, :3] = np.einsum("nji,nj->ni", R, g1_W + m_tot * traj.a_W_R)  # R^T (...)
+    z = R[:, 2, :]  # z_W seen from the body: the last row of R_W_R
+    wrench[:, 3:] = np.cross(m_tot * GRAVITY_M_S2 * com, z) + np.einsum(
+        "nab,nb->na", M22, traj.domega_R
+    )
     margins = np.atleast_1d(input_margin(model, wrench))
     worst_i = int(np.argmin(margins))
     worst = float(margins[worst_i])
