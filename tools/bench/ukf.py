@@ -2,7 +2,8 @@
 """UKF benchmark: cost of one 1 kHz prediction (all sigma points at once) against filterpy's
 stock ``UnscentedKalmanFilter.predict`` on the same 15-D model in the same run; cost of a
 MoCap update 5 ms late and 100 ms late (linear carry, the default, and full replay); mean
-cost of a ``ukf`` task tick with a 100 Hz MoCap at both latencies.
+cost of a ``ukf`` task tick with a 100 Hz MoCap at both latencies (wall and CPU time, and
+against the stock prediction: a whole tick in a fraction of one filterpy predict).
 
 Usage: python tools/bench/ukf.py [--steps N] [--updates N]
 """
@@ -155,9 +156,10 @@ def _update_block(cfg, latency_s: float, n: int) -> np.ndarray:
     return out * 1e6
 
 
-def bench_task_tick(cfg, latency_s: float, seconds: float) -> float:
+def bench_task_tick(cfg, latency_s: float, seconds: float) -> tuple[float, float]:
     """Mean µs per ukf task tick with IMU at 1 kHz, both MoCap bodies at 100 Hz, arm at
-    200 Hz (the whole task: queues, both estimators, messages)."""
+    200 Hz (the whole task: queues, both estimators, messages): wall time and CPU time of
+    this process (the machine is shared: the wall mean also counts the time others ran)."""
     from flightstack.config.robot import load_robot
     from flightstack.core.bus import InMemoryBus
     from flightstack.core.executive import TaskBus, TaskTiming
@@ -174,7 +176,7 @@ def bench_task_tick(cfg, latency_s: float, seconds: float) -> float:
     lag = round(latency_s * 1000)
     q1 = np.array([1.0, 0.0, 0.0, 0.0])
     p_tip = model.T_R_B[:3, 3] - np.array([0.0, 0.0, 0.67])
-    total, n = 0.0, round(seconds * 1000)
+    total, cpu, n = 0.0, 0.0, round(seconds * 1000)
     for k in range(n):
         t = k * 1e-3
         p_imu.publish(Imu(t, t, seq=k, gyro_R=np.zeros(3), acc_R=-G_W))
@@ -184,11 +186,13 @@ def bench_task_tick(cfg, latency_s: float, seconds: float) -> float:
             tc = (k - lag) * 1e-3
             p_v.publish(MocapPose(t, tc, p_W=np.zeros(3), q_W=q1, tracked=True))
             p_e.publish(MocapPose(t, tc, p_W=p_tip, q_W=q1, tracked=True))
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         task.step(t)
+        t1, c1 = time.perf_counter(), time.process_time()
         if k >= 500:  # after the start-up
-            total += time.perf_counter() - t0
-    return total / (n - 500) * 1e6
+            total += t1 - t0
+            cpu += c1 - c0
+    return total / (n - 500) * 1e6, cpu / (n - 500) * 1e6
 
 
 def main() -> None:
@@ -203,8 +207,10 @@ def main() -> None:
     upd5 = bench_update(cfg, 0.005, args.updates)
     upd100 = bench_update(cfg, 0.1, args.updates)
     upd100_replay = bench_update(replay, 0.1, max(args.updates // 4, 10), blocks=1)
-    tick5 = min(bench_task_tick(cfg, 0.005, 2.0) for _ in range(2))
-    tick100 = min(bench_task_tick(cfg, 0.1, 2.0) for _ in range(2))
+    ticks5 = [bench_task_tick(cfg, 0.005, 2.0) for _ in range(3)]
+    ticks100 = [bench_task_tick(cfg, 0.1, 2.0) for _ in range(2)]
+    tick5, tick5_cpu = min(w for w, _ in ticks5), min(c for _, c in ticks5)
+    tick100, tick100_cpu = min(w for w, _ in ticks100), min(c for _, c in ticks100)
 
     predict_med = float(np.median(bare_us))
     stock_med = float(np.median(stock_us))
@@ -219,7 +225,10 @@ def main() -> None:
         ("MoCap update 100 ms late (linear carry), p99", pct(upd100, 99), "us"),
         ("MoCap update 100 ms late (full replay), median", float(np.median(upd100_replay)), "us"),
         ("ukf task tick, MoCap 100 Hz 5 ms late, mean", tick5, "us"),
+        ("ukf task tick, MoCap 100 Hz 5 ms late, mean CPU time", tick5_cpu, "us"),
         ("ukf task tick, MoCap 100 Hz 100 ms late, mean", tick100, "us"),
+        ("ukf task tick, MoCap 100 Hz 100 ms late, mean CPU time", tick100_cpu, "us"),
+        ("ukf task tick (5 ms late, CPU) / one stock filterpy predict", tick5_cpu / stock_med, "x"),
     ]  # fmt: skip
     result = {
         "predict_us": predict_med,
@@ -235,7 +244,10 @@ def main() -> None:
         "late_update_p99_us": pct(upd100, 99),
         "late_update_replay_us": float(np.median(upd100_replay)),
         "task_tick_mean_us": tick5,
+        "task_tick_cpu_mean_us": tick5_cpu,
         "task_tick_late100_mean_us": tick100,
+        "task_tick_late100_cpu_mean_us": tick100_cpu,
+        "task_tick_cpu_vs_stock_predict": tick5_cpu / stock_med,
         "openblas_threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
     }
     report("UKF (15-D error state, 31 sigma points)", rows, result)
