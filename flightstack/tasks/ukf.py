@@ -57,6 +57,9 @@ class UkfTask(Task):
         self._imu_count = 0
         self._rate_window = (0.0, 0)  # (time, imu count) at the last report
         self._rate_hz = 0.0
+        x = self.vehicle.x  # allocated once: views of it stay valid
+        self._x_parts = (x[0:3], x[3:6], x[6:10], x[10:13], x[13:16])
+        self._x_none = tuple(_X_NONE[i:j] for i, j in ((0, 3), (3, 6), (6, 10), (10, 13), (13, 16)))
 
     def setup(self, bus: TaskBus) -> None:
         self.q_imu = bus.queue("imu", _IMU_DEPTH, Imu)
@@ -109,21 +112,23 @@ class UkfTask(Task):
         ok = v.initialised and all(map(math.isfinite, X))
         if ok:
             omega, a_W = v.rates_floats(X)
+            p, vel, q, b_g, b_a = self._x_parts
         else:
             X = _X_NONE
             omega = a_W = (0.0, 0.0, 0.0)
+            p, vel, q, b_g, b_a = self._x_none
         t_sample = v.t_s if math.isfinite(v.t_s) else t_s
         self.pub_state.publish(
             State(
                 t_s,
                 t_sample,
-                p_W_R=X[0:3],
-                v_W_R=X[3:6],
-                q_W_R=X[6:10],
+                p_W_R=p,
+                v_W_R=vel,
+                q_W_R=q,
                 omega_R=omega,
                 a_W_R=a_W,
-                gyro_bias_R=X[10:13],
-                acc_bias_R=X[13:16],
+                gyro_bias_R=b_g,
+                acc_bias_R=b_a,
                 cov_diag=v.P_diag if ok else _COV_NONE,
                 healthy=ok and health.is_healthy(flags),
                 flags=flags,
