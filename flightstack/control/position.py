@@ -168,20 +168,22 @@ class PositionLaw:
                 lim = p.observer_limit_n
                 ff_n = min(max(p.observer_fraction * dn, -lim), lim)
                 ff = ff_n * z_W_I
+                friction = _ZERO3
                 if p.friction_coeff > 0.0 and dn < 0.0:
                     # Coulomb friction against the planned sliding (regularised as the plant's)
                     v_t = v_W_R_ref - float(v_W_R_ref @ z_W_I) * z_W_I
                     k = p.friction_coeff * dn / math.sqrt(float(v_t @ v_t) + _V_EPS2)
-                    ff = ff + k * v_t
+                    friction = k * v_t
+                    ff = ff + friction
                 self.obs_ff_tip_W = ff  # acts at the tip: its moment is cancelled too
                 if airborne > 0.0:
                     # what was cancelled in free flight when the contact began stays
-                    # cancelled, and a share of the change along the surface (the gusts
-                    # there; not all of it: the friction at the tip is in it too)
+                    # cancelled, and a share of the change along the surface less the
+                    # friction expected there: the gusts along the surface
                     ff = ff + airborne * self.obs_d0_W
                     if p.observer_tangent_fraction > 0.0:
                         dd = self.obs_d_W - self.obs_d0_W
-                        dd = dd - float(dd @ z_W_I) * z_W_I
+                        dd = dd - float(dd @ z_W_I) * z_W_I - friction
                         ff = ff + (airborne * ramp * p.observer_tangent_fraction) * dd
                 self.obs_ff_W = ff
                 f_W = f_W - self.obs_ff_W
