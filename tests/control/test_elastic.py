@@ -11,7 +11,12 @@ import itertools
 import numpy as np
 import pytest
 
-from flightstack.control.elastic import max_real_part, softest_tip_stiffness, two_mass_matrix
+from flightstack.control.elastic import (
+    ee_compliance_R,
+    max_real_part,
+    softest_tip_stiffness,
+    two_mass_matrix,
+)
 
 M_VEHICLE, M_TIP = 2.05, 0.2  # kg: the OTHex without, and the holder + probe (nominal model)
 K = 26.7  # N/m, the softest tip stiffness of the nominal arm (test below)
@@ -51,7 +56,14 @@ def test_configured_position_gain_is_below_the_arm_stiffness_everywhere(model, p
         np.linspace(model.q_min_rad[0], model.q_max_rad[0], 9),
         np.linspace(model.q_min_rad[1], model.q_max_rad[1], 9),
     )
-    k_min = min(softest_tip_stiffness(model, np.array(q)) for q in qs)
+    qs = [np.array(q) for q in qs]
+    k_min = min(softest_tip_stiffness(model, q) for q in qs)
     assert k_min == pytest.approx(K, abs=0.1)
-    # the paper's condition, with the factor 3 margin the config claims
-    assert np.all(3.0 * params.position.kp_n_per_m < k_min)
+    # The paper's condition K_P < k, with the factor 3 margin the config claims, for gains
+    # that differ per axis: K_P < K / 3 as matrices (K = C^-1 the tip stiffness), i.e. the
+    # eigenvalues of C K_P below 1/3 in every configuration. Along y_W the 2-DoF arm is rigid
+    # (its joints turn about y), so the lateral gain may be higher. R = W: the scan attitude
+    # is level and faces +x_W.
+    Kp = np.diag(params.position.kp_n_per_m)
+    worst = max(float(np.max(np.linalg.eigvals(ee_compliance_R(model, q) @ Kp).real)) for q in qs)
+    assert 3.0 * worst < 1.0
