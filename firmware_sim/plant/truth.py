@@ -50,7 +50,7 @@ class Truth:
 def compute_truth(plant, scratch: mujoco.MjData) -> Truth:
     m, ids = plant.model, plant.ids
     # The integration state is everything mj_forward reads: copying it (not the whole
-    # data: most of the cost of a row) gives the same results bit for bit.
+    # data, a large memcpy) gives the same results bit for bit.
     mujoco.mj_copyState(m, plant.data, scratch, _STATE)
     mujoco.mj_forward(m, scratch)
     d = scratch
