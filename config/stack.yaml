@@ -66,18 +66,23 @@ links:
 # nominal model (flightstack/model/dynamics.py inertia_blocks).
 control:
   position:
-    # K_P^P = 8 N/m: w_n = sqrt(8 / 2.25) = 1.9 rad/s, a bit stiffer than LAAS's 1.36 for the
-    # 1 cm task; capped by the paper's elastic-joint condition K_P < k: the softest direction
-    # of the probe tip relative to the vehicle is 26.7 N/m over the whole joint range (nominal
-    # joint stiffness + holder spring, flightstack/control/elastic.py), so 8 keeps a factor 3
-    # for the plant's stiffer-or-softer truth (tests/control/test_elastic.py checks it).
-    kp_n_per_m: [8.0, 8.0, 8.0]
-    # K_P^D = 8.5 N s/m: zeta = 8.5 / (2 * 1.9 * 2.25) = 1.0 (LAAS: 0.81); the derivative is
-    # on the vehicle velocity, so it may be well damped without feeling the arm's modes.
-    kd_n_s_per_m: [8.5, 8.5, 8.5]
-    # K_P^I = 4 N/(m s): closed-loop poles -2.7 and -0.54 +- 0.61j (the integral removes a
-    # steady model error with a ~2 s time constant); Routh margin 8.5 * 8 / 2.25 = 30 >> 4.
-    ki_n_per_m_s: [4.0, 4.0, 4.0]
+    # Gains on the axes of W; the inspection faces the pipe along +x_W (level, yaw 0), so x is
+    # the arm's reach (and roughly the surface normal), y the pipe axis (the passes), z up.
+    # K_P^P: x 8 N/m (w_n = sqrt(8 / 2.25) = 1.9 rad/s), capped by the paper's elastic-joint
+    # condition K_P < k: the probe tip relative to the vehicle is softest in the arm's plane
+    # (x-z), 26.7 N/m over the joint range (nominal joint stiffness + holder spring,
+    # flightstack/control/elastic.py). Along y the 2-DoF arm is rigid (its joints turn about
+    # y): 20 N/m there, against the pipe-axis gusts of wind_6mps. z 16 N/m: the tip's way
+    # around the pipe, where a push F on the 0.2 m pipe is a negative stiffness F / r (5 N/m
+    # at 1 N) and the gusts drove the tip 10-15 deg around it (14 deg off the normal at 8).
+    # As matrices K_P < K / 1.6 over the joint range (tests/control/test_elastic.py), with the
+    # planner's control-aware check on the elastic nominal model as the proof of the rest.
+    kp_n_per_m: [8.0, 20.0, 16.0]
+    # K_P^D: zeta = 1 (K_D = 2 sqrt(K_P m), LAAS: 0.81); the derivative is on the vehicle
+    # velocity, so it may be well damped without feeling the arm's modes.
+    kd_n_s_per_m: [8.5, 13.4, 12.0]
+    # K_P^I = K_P / 2 per s: the integral removes a steady model error in ~2 s.
+    ki_n_per_m_s: [4.0, 10.0, 8.0]
     derivative_feedback: vehicle   # vehicle = the paper's displaced PD; end_effector = comparison
     # eps_I = 2 cm: the holder spring's stroke. A normal error below it is the planned push the
     # spring absorbs (the reference is ~1 cm inside the surface): no integration along z_I.
@@ -90,32 +95,26 @@ control:
     # the corners are planned for it.
     contact_force_n: 0.0
     contact_force_ramp_s: 1.0               # ramped in over the 1 s of the planned push
-    # Contact observer (flightstack/control/position.py; off = 0, the paper's law, as shipped).
-    # What wind_6mps showed (issue 10): (1) the normal integral cannot hold the gusts (the tip
-    # rests on the pipe, e_E does not see them: the contact force takes them, 0-3.8 N); (2) a
-    # push F on the 0.2 m pipe is a NEGATIVE tangential stiffness F / r (10 N/m at 2 N) against
-    # K_P = 8 N/m: above ~1.6 N the tip slides around the pipe (40-50 deg off the normal, the
-    # "stick-slip" of the planner's check at 1.5 N); (3) in free flight the 1 N gusts move the
-    # tip by cm (K_P 8), the approach touches early at the wrong angle. The observer cancels a
-    # share a of the change of the external normal force since the contact began, and the
-    # friction and the moment of that force at the tip. a = 0.9 keeps F ~0.6 N (< K_P r) and
-    # the planner's check passes (perpendicularity <= 2.4 deg, tracking <= 4.7 mm), but a
-    # gust still reaches the contact force by beta / (1 + beta), beta = k_spring (1 - a) / K_P
-    # (65 % at a = 0.9): not enough for wind_6mps; a -> 1 rejects it but pushes the spring's
-    # 2 N (planned 1 cm), above K_P r. Still open: see the module.
-    # Also measured (SITL, seed 20190521): with the free-flight part on (the whole estimate
-    # cancelled once the reference is 0.5 m above the ground), a = 1 and a 4 mm planned depth
-    # (mission contact.preload_depth_m: 0.004), the planner's check passes and the nominal
-    # inspection completes (contact ratio 1.0, push ~1.1 N as planned, perpendicularity
-    # 5.2 max / 3.5 p95 deg against 3.0 / 2.8 off, tracking 3.8 mm against 1.8); in wind the
-    # push still swings 0.05-2.4 N and the tip sticks, then slips 50 mm along the pipe (17 deg):
-    # aborted. The gusts along the surface are not rejected: cancelling even half of the
-    # tangential change (contact_observer_tangent_fraction) fails the check (36 mm tracking).
-    contact_observer_rad_s: 0.0             # rad/s, its bandwidth (6 tried; arm modes 16-19)
-    contact_observer_fraction: 0.9
-    contact_observer_limit_n: 6.0
-    contact_kp_extra_n_per_m: 0.0
-    contact_observer_tangent_fraction: 0.0    # in contact, with the free-flight part
+    # Disturbance observer (not in the paper; flightstack/control/position.py): the external
+    # force on the vehicle from its momentum and the force the allocation achieved. Why
+    # (wind_6mps, issue 10): with the PID alone the 6 m/s gusts (~0.9 N std along the wind,
+    # ~0.4 N across) move the tip by cm in free flight (K_P ~10 N/m) and, in contact, pass
+    # straight into the contact force (the tip rests on the pipe, e_E does not see them): every
+    # seed aborted on contact lost. Now:
+    # - in flight (reference >= 0.5 m above the ground; the ground's reaction is an external
+    #   force too) the whole estimate is cancelled, bounded by contact_observer_limit_n;
+    # - in contact, the normal share a = 1: the holder is regulated at the planned depth
+    #   (mission contact.preload_depth_m, 4 mm: 0.5 N preload + 150 N/m x 4 mm = 1.1 N, below
+    #   K_P r; the 1 cm of before would push 2 N and slide the tip around the pipe), with
+    #   contact_kp_extra_n_per_m more stiffness along the normal; half the change along the
+    #   surface less the expected friction (the gusts there; the whole of it fails the
+    #   planner's check); a Coulomb feed-forward along the planned sliding and its moment.
+    # 6 rad/s is below the arm's modes (16-19 rad/s); 8 did not help in wind.
+    contact_observer_rad_s: 6.0             # rad/s, its bandwidth (0: off, the paper's law)
+    contact_observer_fraction: 1.0          # the normal share in contact
+    contact_observer_limit_n: 6.0           # N, mean wind ~2.6 N + 3 sigma of gusts
+    contact_kp_extra_n_per_m: 40.0          # N/m, in contact along the normal
+    contact_observer_tangent_fraction: 0.5  # in contact, along the surface
     contact_friction_coeff: 0.3             # the mission's tip-on-steel friction
     error_limit_m: [0.5, 0.5, 0.5]          # at most 4 N of P action per axis
     velocity_error_limit_m_s: [1.0, 1.0, 1.0]
@@ -123,16 +122,19 @@ control:
     # vertical 8 N covers a 35 % thrust-coefficient or mass error of the 22 N weight.
     integral_limit_n: [6.0, 6.0, 8.0]
   attitude:
-    # Roll/pitch: K_R^P 7, K_R^D 1.9 give w_n = 5.9 rad/s, zeta 0.8 arm down (J 0.20) and
-    # 10 rad/s, zeta 1.4 arm forward (J 0.07): about LAAS's closed loop on this heavier
-    # inertia, 3x the position bandwidth, below the arm's elastic modes (~16-19 rad/s).
-    # Yaw: LAAS's 0.1 is too soft here, 1 deg of yaw moves the tip 1.2 cm at 0.7 m reach:
-    # K_R^P 2, K_R^D 0.8 on J 0.12-0.22 give w_n 4.1-3.0 rad/s, zeta 0.8-0.6.
-    kp_nm_per_rad: [7.0, 7.0, 2.0]
-    kd_nm_s_per_rad: [1.9, 1.9, 0.8]
-    # K_R^I = K_R^P x 1/s: the slow pole at ~-1.5 rad/s removes a contact-induced attitude
-    # error (the paper's Fig. 4) by e^-5 within 4 s.
-    ki_nm_per_rad_s: [7.0, 7.0, 2.0]
+    # Roll/pitch: K_R^P 30, K_R^D 3.9 give w_n = 12 rad/s, zeta 0.8 arm down (J 0.20), 21 rad/s
+    # arm forward (J 0.07). 7 (5.9 rad/s, a third of the arm's modes) was the first choice;
+    # in wind_6mps the gusts' pitch torque then turned the vehicle by ~5 deg, and with it the
+    # probe 5 cm around the pipe (30 deg off the normal). The planner's check on the elastic
+    # model passes with 30 and 50; the controller comparison flies 68.
+    # Yaw: 1 deg moves the tip 1.2 cm at 0.7 m reach, and the gusts across the arm turn it:
+    # K_R^P 8, K_R^D 1.9 on J 0.12-0.22 give w_n 8.2-6.0 rad/s, zeta 1.0-0.7 (2 let the tip
+    # swing +-40 mm along the pipe in wind_6mps).
+    kp_nm_per_rad: [30.0, 30.0, 8.0]
+    kd_nm_s_per_rad: [3.9, 3.9, 1.9]
+    # K_R^I = K_R^P x 1/s: removes a contact-induced attitude error (the paper's Fig. 4)
+    # within a few seconds.
+    ki_nm_per_rad_s: [30.0, 30.0, 8.0]
     rate_error_limit_rad_s: [3.0, 3.0, 3.0]
     # 3.5 N of spring push at up to 0.6 m lever is 2.1 N m; yaw sees far less.
     integral_limit_nm: [2.0, 2.0, 0.5]

@@ -152,10 +152,11 @@ DISPLACED_CRITERIA = (
 # Both halves of the controller comparison fly with a ~20 rad/s roll/pitch attitude loop
 # (K_R^P = J w^2 with J = 0.17 kg m^2 arm forward, K_R^D for zeta ~0.8: the gains of
 # tests/sitl/test_closed_loop.py's comparison), the arm's elastic modes then within reach of
-# the loop; with the shipped ~6 rad/s both controllers keep the contact (docs/mission.md).
+# the loop; with a ~6 rad/s loop both controllers kept the contact (docs/mission.md). Yaw and
+# the rest are the shipped ones.
 STIFF_ATTITUDE = (
-    ("control.attitude.kp_nm_per_rad", [68.0, 68.0, 2.0]),
-    ("control.attitude.kd_nm_s_per_rad", [5.4, 5.4, 0.8]),
+    ("control.attitude.kp_nm_per_rad", [68.0, 68.0, 8.0]),
+    ("control.attitude.kd_nm_s_per_rad", [5.4, 5.4, 1.9]),
 )
 
 

@@ -36,11 +36,14 @@ contact:
   # 1 cm/s: 4 passes of 0.23 m and 3 steps of 3.4 cm take ~102 s, about the paper's 110 s of
   # contact with the dwell and the push-on and take-off along the normal.
   sliding_speed_m_s: 0.01
-  # The desired tip 1 cm inside the surface, half the holder's 2 cm stroke (ARCHITECTURE.md):
-  # the position error that remains pushes on the surface.
-  preload_depth_m: 0.01
+  # The desired tip 4 mm inside the surface. The controller's disturbance observer regulates
+  # the holder there (config/stack.yaml, control.position): the spring pushes 0.5 N preload +
+  # 150 N/m x 4 mm = 1.1 N, below the K_P r that keeps the tip from sliding around the pipe
+  # (1 cm, half the stroke, pushed 2 N and slid); 16 mm of stroke are left for disturbances.
+  preload_depth_m: 0.004
   standoff_m: 0.04             # pre-contact pose: the tip 4 cm out along the normal
-  approach_speed_m_s: 0.01     # to and from contact along the normal
+  approach_speed_m_s: 0.005    # to and from contact along the normal (the push on the last
+                               # 4 mm ramps 1.1 N in over 0.8 s: the joints' jerk limit)
   standoff_hold_s: 1.0         # settle at the pre-contact pose before pushing (and after)
   dwell_s: 2.0                 # hold at the first contact: the integral removes the contact's
                                # attitude error in a few seconds (paper, Fig. 4)
@@ -105,8 +108,10 @@ planner:
     joint_weight_m_per_rad: 0.3
     box_margin_m: 0.5
   check:
-    control_rate_hz: 100.0
-    physics_rate_hz: 200.0
+    # The stiff attitude loop (12-21 rad/s) and the observer need 250 Hz to predict what the
+    # stack's 500 Hz does (tests/planning/test_check.py; at 100 Hz 0.35 deg apart).
+    control_rate_hz: 250.0
+    physics_rate_hz: 500.0
     fast_forward: true
     repair_attempts: 3
     slow_down: 0.5

@@ -47,7 +47,7 @@ from .nominal_plant import NominalPlant
 from .pipe import Pipe
 
 SETTLE_WINDOW_S = 1.0
-SETTLE_TOL = {"pos": 3e-3, "vel": 3e-3, "ang": 3e-3, "props": 0.1}
+SETTLE_TOL = {"pos": 3e-3, "vel": 3e-3, "ang": 3e-3, "props": 0.1, "obs": 3e-3}
 KEEP_BEFORE_END_S = 1.0
 MIN_SKIP_S = 1.0
 
@@ -317,7 +317,15 @@ def _relative_state(plant: NominalPlant, ctl: VehicleController, ref, k: int) ->
         "vel": np.concatenate([np.array(plant.v) - ref["v_W_R"][k], plant.dql, plant.v_mot]),
         "ang": np.concatenate([np.array(plant.R), plant.w, ctl.attitude.state.int_e_R]),
         "props": np.array(plant.props),
+        # the disturbance observer's estimate (N) and momentum integral relative to the
+        # nominal's (N s): part of the closed loop's state
+        "obs": np.concatenate([ctl.position.obs_d_W, _obs_momentum(ctl, ref, k)]),
     }
+
+
+def _obs_momentum(ctl: VehicleController, ref, k: int) -> np.ndarray:
+    z = ctl.position.obs_z
+    return np.zeros(3) if z is None else z - ctl.position.m11_kg * ref["v_W_R"][k]
 
 
 def _settled(a: dict, b: dict) -> bool:

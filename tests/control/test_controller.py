@@ -129,7 +129,8 @@ def test_the_contact_push_ramps_in_along_the_normal_and_is_off_by_default(model,
     nothing out of contact; 0 (the paper's law) as shipped."""
     assert params.position.contact_force_n == 0.0
     p = replace(params, position=replace(params.position, contact_force_n=1.5,
-                                         contact_force_ramp_s=1.0))  # fmt: skip
+                                         contact_force_ramp_s=1.0, observer_rad_s=0.0,
+                                         contact_kp_extra_n_per_m=0.0))  # fmt: skip
     ctl = VehicleController(model, p)
     p_E = _tip(model)
     z_in = np.array([1.0, 0.0, 0.0])  # the normal into the surface along +x
@@ -150,16 +151,14 @@ def test_the_contact_push_ramps_in_along_the_normal_and_is_off_by_default(model,
     assert ctl.position.contact_s == 0.0
 
 
-def test_the_contact_observer_is_off_as_shipped_and_cancels_the_normal_change_in_contact(
-    model, params
-):
+def test_the_contact_observer_cancels_a_share_of_the_normal_change_in_contact(model, params):
     """``control.position.contact_observer_*``: the observer follows a constant external
     force on the vehicle; in contact, the share ``fraction`` of its change along ``z_I`` since
     the first cycle in contact is cancelled (ramped in), nothing out of contact."""
-    assert params.position.observer_rad_s == 0.0
     p = replace(params, position=replace(params.position, observer_rad_s=6.0,
                                          observer_fraction=0.9, observer_limit_n=6.0,
-                                         friction_coeff=0.0))  # fmt: skip
+                                         friction_coeff=0.0, observer_tangent_fraction=0.0,
+                                         contact_kp_extra_n_per_m=0.0))  # fmt: skip
     ctl = VehicleController(model, p)
     law = ctl.position
     dt, m = 0.002, ctl.mass_kg
@@ -192,7 +191,8 @@ def test_in_free_flight_the_observer_cancels_the_whole_external_force_only_off_t
     cancelled when the contact began."""
     p = replace(params, position=replace(params.position, observer_rad_s=6.0,
                                          observer_fraction=1.0, observer_limit_n=2.0,
-                                         friction_coeff=0.0))  # fmt: skip
+                                         friction_coeff=0.0, observer_tangent_fraction=0.0,
+                                         contact_kp_extra_n_per_m=0.0))  # fmt: skip
     law = VehicleController(model, p).position
     p_E = _tip(model)
     law.obs_d_W = np.array([-1.2, 0.4, 0.3])  # the wind, say
@@ -218,10 +218,11 @@ def test_in_free_flight_the_observer_cancels_the_whole_external_force_only_off_t
 def test_in_contact_the_extra_normal_gain_acts_along_the_normal_only(model, params):
     """``contact_kp_extra_n_per_m`` adds ``k e_n z_I`` in contact, nothing out of contact."""
     kx = 40.0
+    base = replace(params.position, observer_rad_s=0.0, contact_kp_extra_n_per_m=0.0)
     stiff = VehicleController(
-        model, replace(params, position=replace(params.position, contact_kp_extra_n_per_m=kx))
+        model, replace(params, position=replace(base, contact_kp_extra_n_per_m=kx))
     ).position
-    plain = VehicleController(model, params).position
+    plain = VehicleController(model, replace(params, position=base)).position
     p_E = _tip(model)
     e = np.array([0.004, -0.002, 0.001])
     z_I = np.array([0.6, 0.0, -0.8])

@@ -59,11 +59,11 @@ def test_configured_position_gain_is_below_the_arm_stiffness_everywhere(model, p
     qs = [np.array(q) for q in qs]
     k_min = min(softest_tip_stiffness(model, q) for q in qs)
     assert k_min == pytest.approx(K, abs=0.1)
-    # The paper's condition K_P < k, with the factor 3 margin the config claims, for gains
-    # that differ per axis: K_P < K / 3 as matrices (K = C^-1 the tip stiffness), i.e. the
-    # eigenvalues of C K_P below 1/3 in every configuration. Along y_W the 2-DoF arm is rigid
+    # The paper's condition K_P < k, with the factor 1.6 margin the config claims, for gains
+    # that differ per axis: K_P < K / 1.6 as matrices (K = C^-1 the tip stiffness), i.e. the
+    # eigenvalues of C K_P below 1/1.6 in every configuration. Along y_W the 2-DoF arm is rigid
     # (its joints turn about y), so the lateral gain may be higher. R = W: the scan attitude
     # is level and faces +x_W.
     Kp = np.diag(params.position.kp_n_per_m)
     worst = max(float(np.max(np.linalg.eigvals(ee_compliance_R(model, q) @ Kp).real)) for q in qs)
-    assert 3.0 * worst < 1.0
+    assert 1.6 * worst < 1.0

@@ -151,12 +151,39 @@ def link_configuration(
     return q
 
 
+def steady_push(model, position, n_in, depth, depth_plan):
+    """The steady contact force (N) with the desired tip ``depth`` inside the surface.
+
+    Without the disturbance observer: ``K_P`` (plus the contact's extra normal gain) on the
+    depth, the dead zone stopping the normal integral; below the holder's preload the spring
+    does not move, so that is the force. With it cancelling a share ``a`` of the normal
+    reaction, the vehicle balances when ``(1 - a)`` of the spring's force equals that push
+    with the spring compressed by ``c``: ``K_n (depth_plan - c) = (1 - a)(F_0 + k c)``; at
+    ``a = 1`` the holder sits at the planned depth (``c = depth_plan``). That force is ramped
+    in along the push by the smootherstep of ``depth / depth_plan`` (the planner's model of
+    the transition, which the joints' jerk limit needs).
+    """
+    k_n = (n_in * n_in) @ np.asarray(position.kp_n_per_m, dtype=float)
+    k_n = k_n + position.contact_kp_extra_n_per_m
+    f0, k = model.spring_preload_n, model.spring_stiffness_n_per_m
+    if position.contact_observer_rad_s <= 0.0:
+        return np.minimum(k_n * depth + position.contact_force_n, f0)
+    b = 1.0 - position.contact_observer_fraction
+    c = np.where(
+        b > 0.0,
+        (k_n * depth_plan + position.contact_force_n - b * f0) / (k_n + b * k),
+        depth_plan + position.contact_force_n / k_n,
+    )
+    full = f0 + k * np.maximum(c, 0.0)
+    x = np.clip(depth / depth_plan, 0.0, 1.0)
+    return full * x**3 * (10.0 + x * (6.0 * x - 15.0))
+
+
 def check_trajectory(
-    traj, model, robot_cfg, mission, ref_limits, kp_n_per_m, min_rate_hz=100.0
+    traj, model, robot_cfg, mission, ref_limits, position, min_rate_hz=100.0
 ) -> Report:
-    """Every knot of ``traj`` against the mission's constraints; ``kp_n_per_m`` the position
-    gains (the steady push in contact is ``K_P`` on the planned depth: the dead zone stops the
-    normal integral, and below the holder's preload the spring does not move)."""
+    """Every knot of ``traj`` against the mission's constraints; ``position`` the position
+    control config, for the steady push in contact (:func:`steady_push`)."""
     rep = Report()
     tol = mission.tolerances
     pipe = PipeGeom(mission)
@@ -177,9 +204,7 @@ def check_trajectory(
     # link side from the servo side: gravity, and in contact the steady push
     d = pipe.distance(traj.p_W_E)  # of the desired tip: -depth in contact
     n_in = pipe.inward_normal(traj.p_W_E)
-    kp = np.asarray(kp_n_per_m, dtype=float)
-    push = np.where(c, (n_in * n_in @ kp) * np.maximum(-d, 0.0), 0.0)
-    push = np.minimum(push, model.spring_preload_n)
+    push = np.where(c, steady_push(model, position, n_in, np.maximum(-d, 0.0), depth_plan), 0.0)
     first, inv = unique_rows(R, traj.q_arm, push[:, None] * n_in)
     order = np.argsort(first)  # in time order: each knot starts from the previous one's sag
     q_u = np.empty((first.shape[0], 2))

@@ -115,12 +115,13 @@ def test_fast_forward_predicts_what_the_full_simulation_does(model, control_cfg,
 
 @pytest.mark.slow
 def test_check_rates_agree_with_the_stacks_rates(model, control_cfg, short_side):
-    """100 Hz control on a 200 Hz plant (the check's defaults) against the stack's 500 Hz
-    controller on a 1 kHz plant."""
+    """The mission's check rates (planner.check) against the stack's 500 Hz controller on a
+    1 kHz plant."""
     m, plan = short_side
-    a = _figures(_scan_sim(model, control_cfg, m, plan, 100.0, 200.0, True))
+    c = m.planner.check
+    a = _figures(_scan_sim(model, control_cfg, m, plan, c.control_rate_hz, c.physics_rate_hz, True))
     b = _figures(_scan_sim(model, control_cfg, m, plan, 500.0, 1000.0, True))
-    print(f"\n100/200 Hz {a}\n500/1000 Hz {b}")
+    print(f"\n{c.control_rate_hz:.0f}/{c.physics_rate_hz:.0f} Hz {a}\n500/1000 Hz {b}")
     assert abs(a["perp_deg"] - b["perp_deg"]) < 0.2
     assert abs(a["track_mm"] - b["track_mm"]) < 1.0 and abs(a["free_mm"] - b["free_mm"]) < 2.0
     assert abs(a["margin"] - b["margin"]) < 0.02

@@ -50,7 +50,7 @@ def test_the_papers_mission_is_valid_and_has_no_weld():
             "region",
             "expected min <= max",
         ),
-        (lambda d: d["planner"]["check"].update(physics_rate_hz=150.0), "", "multiple"),
+        (lambda d: d["planner"]["check"].update(physics_rate_hz=600.0), "", "multiple"),
         (
             lambda d: d["tolerances"].update(perpendicular_deg=10),
             "tolerances.perpendicular_deg",

@@ -42,7 +42,7 @@ def test_the_papers_plan_passes_the_check_and_the_independent_checker(
     traj, meta = read_trajectory(f)
     assert meta["robot"] == "othex" and traj.n == plan.trajectory.n
     assert np.array_equal(traj.q_arm, plan.trajectory.q_arm)
-    rep = check_trajectory(traj, model, robot_cfg, mission, limits, control_cfg.position.kp_n_per_m)
+    rep = check_trajectory(traj, model, robot_cfg, mission, limits, control_cfg.position)
     print("\n" + "\n".join(f"  {k}: {v:.4g}" for k, v in rep.figures.items()))
     assert rep.violations == []
     s = plan.summary

@@ -30,9 +30,7 @@ def test_scan_succeeds_and_every_knot_passes_the_independent_checker(
     scan, model, robot_cfg, limits, control_cfg
 ):
     name, m, plan = scan
-    rep = check_trajectory(
-        plan.trajectory, model, robot_cfg, m, limits, control_cfg.position.kp_n_per_m
-    )
+    rep = check_trajectory(plan.trajectory, model, robot_cfg, m, limits, control_cfg.position)
     f = rep.figures
     s = plan.summary
     print(
