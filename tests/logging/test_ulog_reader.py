@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from ulog_helpers import Sensors, build_run
+from ulog_helpers import ROOT, Sensors, build_run
 
 from flightstack.core.clock import SimClock
 from flightstack.core.msgs import Imu
@@ -61,7 +61,10 @@ def test_values_are_exactly_the_published_ones(logged):
 def test_meta_holds_the_config_sections_and_the_log_counters(logged):
     log, _, _ = logged
     assert log.meta["executive"]["base_hz"] == 1000
-    assert log.meta["control"]["position"]["kp_n_per_m"] == [8.0, 8.0, 8.0]
+    from flightstack.config.stack import load_stack
+
+    shipped = load_stack(ROOT / "config/stack.yaml").control.position.kp_n_per_m
+    assert log.meta["control"]["position"]["kp_n_per_m"] == list(shipped)
     u = log.meta["ulog"]
     assert u["finished"] and u["parameters"]["executive.base_hz"] == 1000.0
     assert u["info"]["clock"] == "sim" and u["dropouts_ms"] == []
@@ -84,7 +87,7 @@ def test_a_cut_log_reads_up_to_its_last_whole_record(logged, tmp_path):
 
 
 def test_extra_meta_is_kept(tmp_path):
-    from ulog_helpers import ROOT, logging_config
+    from ulog_helpers import logging_config
 
     from flightstack.config.stack import load_stack
     from flightstack.core.bus import InMemoryBus

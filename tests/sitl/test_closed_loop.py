@@ -342,6 +342,8 @@ def fly_push(make, workdir: Path) -> Run:
         end=t1,
         contact_ref=t0 + float(traj.t_s[np.argmax(traj.in_contact)]),
         kp_normal_n_per_m=float(f.controller.params.position.kp_n_per_m[0]),  # z_I = x_W
+        position=f.controller.params.position,
+        model=f.model,
     )
     return run
 
@@ -524,10 +526,16 @@ def test_static_push_keeps_contact_and_the_attitude_error_falls_below_1_deg(push
     )
     assert x["gap_max_m"] <= 1e-3  # contact kept from the first touch on
     assert x["attitude_after_5s_deg"] < 1.0
-    # the displaced PID's steady push: K_P^P along the normal on the 1 cm depth error (the
-    # dead zone stops the normal integral), below the holder's preload
-    kp = push_run.marks["kp_normal_n_per_m"]
-    assert x["force_mean_n"] == pytest.approx(kp * PUSH_DEPTH_M, rel=0.3)
+    # the steady push: without the disturbance observer the displaced PID's K_P^P along the
+    # normal on the 1 cm depth error (the dead zone stops the normal integral), below the
+    # holder's preload; with it cancelling the normal reaction (share 1), the holder is
+    # regulated at the planned depth: the spring's force there
+    p, m = push_run.marks["position"], push_run.marks["model"]
+    if p.observer_rad_s > 0.0 and p.observer_fraction == 1.0:
+        expected = m.spring_preload_n + m.spring_stiffness_n_per_m * PUSH_DEPTH_M
+    else:
+        expected = push_run.marks["kp_normal_n_per_m"] * PUSH_DEPTH_M
+    assert x["force_mean_n"] == pytest.approx(expected, rel=0.3)
 
 
 @pytest.mark.xfail(
