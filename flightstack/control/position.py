@@ -19,41 +19,40 @@ lifts the probe off.
 With ~1.5 N the spring is compressed by a third of its stroke, which is the compliance left
 for disturbances (the displaced-PD stability argument is unchanged: a constant force).
 
-**The contact observer** (not in the paper; off, ``observer_rad_s`` = 0, as shipped): a
+**The disturbance observer** (not in the paper; ``observer_rad_s`` = 0 turns it off): a
 first-order observer of the external force on the vehicle from its momentum (``m v_R``) and
 the force the allocation achieved, ``d = L (m v_R - z)``, ``z' = f_R,W - m g + d`` (the
-estimate follows the true force through ``L / (s + L)``). Out of contact it only watches. In
-contact the share ``observer_fraction`` (a) of the change of its component along ``z_I``
-since the first cycle in contact is cancelled (ramped in with the push, bounded): what was
-there before (the mean wind, the model errors) the integral already holds. With it, a
-Coulomb feed-forward ``mu |dn|`` along the planned sliding (the vehicle's nominal velocity
-projected on the surface), and, in :class:`~.controller.VehicleController`, the moment of
-that force at the tip (friction at 0.6 m from O_R is a yaw torque the soft yaw loop would
-otherwise take from degrees of error: the "stick-slip at the pass corners" of the check).
+estimate follows the true force through ``L / (s + L)``). What is fed forward
+(:meth:`PositionLaw._observer_feedforward`):
 
-What ``wind_6mps`` taught (issue 10), and why this is only a part of the answer:
+- in free flight, weighted by ``airborne`` (0 on the ground, whose reaction is an external
+  force too): the whole estimate, bounded by ``observer_limit_n``; it acts on the airframe;
+- in contact: what was cancelled when the contact began stays cancelled; the share
+  ``observer_fraction`` (a) of the change along ``z_I`` since then (ramped in with the push,
+  bounded); a Coulomb feed-forward ``mu |dn|`` along the planned sliding (the vehicle's
+  nominal velocity projected on the surface); the share ``observer_tangent_fraction`` of the
+  change along the surface less that expected friction (the gusts there). The normal and
+  friction parts act at the tip: :class:`~.controller.VehicleController` cancels their
+  moment too (friction at 0.6 m from O_R is a yaw torque).
+
+What ``wind_6mps`` taught (issue 10; config/stack.yaml has the figures):
 
 - along the normal the displaced PID does not see a disturbance in contact: the tip rests on
   the surface, so a gust moves the vehicle (through the arm and the holder spring) but not
-  ``e_E``; the contact force takes the whole gust (2.6 N mean, ~0.9 N std, 1 s), and the
-  normal integral is stopped by the dead zone (and would act through the spring at
-  ``k_spring / K_I`` = 37 s anyway);
+  ``e_E``; the contact force takes the whole gust, and the normal integral is stopped by the
+  dead zone. With a = 1 the holder is regulated at the planned depth instead, and
+  ``contact_kp_extra_n_per_m`` stiffens the normal in contact;
 - on the convex pipe the surface's reaction turns with the contact point: a push ``F`` on a
-  radius ``r`` pushes the tip further along the surface with ``F / r`` per metre, a negative
-  stiffness against ``K_P`` (8 N/m): above ``K_P r`` = 1.6 N on the 0.2 m pipe the tip slides
-  around the pipe (SITL, wind: 40-50 deg off the normal at 2-3.8 N of gust-driven push);
-  cancelling the tangential reaction with the observer instead closes a loop through the
-  arm's soft in-plane direction (the check diverges): only the normal is cancelled;
-- with a share ``a`` cancelled the vehicle balances when ``(1 - a)`` of the contact force
-  equals the PID's push: ``F ~ K_P x depth / (1 - a)`` (0.6 N at a = 0.9, under ``K_P r``:
-  the planner's check passes), but a gust still reaches the contact force by
-  ``beta / (1 + beta)``, ``beta = k_spring (1 - a) / K_P`` (65 % at 0.9): only ``a -> 1``
-  (the holder regulated at the planned depth) rejects it, and that pushes the spring's 2 N;
-- in free flight the gusts move the tip by centimetres (``K_P`` 8 N/m), so the approach
-  touches the pipe early and off its planned point: contact-only measures cannot fix that.
+  radius ``r`` is a negative stiffness ``F / r`` around the pipe, against ``K_P`` there;
+  above ``K_P r`` the tip slides around the pipe;
+- cancelling the whole change along the surface closes a loop through the arm's soft
+  in-plane direction (the planner's check diverges): only a share, less the friction;
+- in free flight the gusts moved the tip by centimetres, so the approach touched early and
+  off its planned point: hence the free-flight part.
 
-The elastic-joint condition is not touched: the feedback on the tip is still ``K_P`` only; the
-observer closes on the vehicle's own velocity (collocated), below the arm's modes.
+The elastic-joint condition concerns the feedback on the tip (``K_P``, and in contact the
+extra normal gain, which the planner's check proves); the observer closes on the vehicle's
+own velocity (collocated), below the arm's modes.
 
 ``sigma`` integrates with the dead zone of :mod:`.integral` in the interaction frame. Errors
 are clamped per axis before the gains (as LAAS's nhfc does), the integral is bounded per axis,
@@ -161,31 +160,7 @@ class PositionLaw:
             if p.contact_force_n > 0.0:
                 f_W = f_W + (ramp * p.contact_force_n) * z_W_I
             if p.observer_rad_s > 0.0:
-                if self.contact_s == 0.0:
-                    self.obs_d0_W = self.obs_d_W.copy()
-                # the change along the normal: the surface's reaction and the gusts
-                dn = ramp * float((self.obs_d_W - self.obs_d0_W) @ z_W_I)
-                lim = p.observer_limit_n
-                ff_n = min(max(p.observer_fraction * dn, -lim), lim)
-                ff = ff_n * z_W_I
-                friction = _ZERO3
-                if p.friction_coeff > 0.0 and dn < 0.0:
-                    # Coulomb friction against the planned sliding (regularised as the plant's)
-                    v_t = v_W_R_ref - float(v_W_R_ref @ z_W_I) * z_W_I
-                    k = p.friction_coeff * dn / math.sqrt(float(v_t @ v_t) + _V_EPS2)
-                    friction = k * v_t
-                    ff = ff + friction
-                self.obs_ff_tip_W = ff  # acts at the tip: its moment is cancelled too
-                if airborne > 0.0:
-                    # what was cancelled in free flight when the contact began stays
-                    # cancelled, and a share of the change along the surface less the
-                    # friction expected there: the gusts along the surface
-                    ff = ff + airborne * self.obs_d0_W
-                    if p.observer_tangent_fraction > 0.0:
-                        dd = self.obs_d_W - self.obs_d0_W
-                        dd = dd - float(dd @ z_W_I) * z_W_I - friction
-                        ff = ff + (airborne * ramp * p.observer_tangent_fraction) * dd
-                self.obs_ff_W = ff
+                self.obs_ff_W = self._contact_feedforward(z_W_I, ramp, v_W_R_ref, airborne)
                 f_W = f_W - self.obs_ff_W
         elif airborne > 0.0 and p.observer_rad_s > 0.0:
             # free flight: the whole external force (wind, gusts, model errors) is cancelled,
@@ -196,6 +171,35 @@ class PositionLaw:
             self.obs_ff_W = (airborne * (min(1.0, lim / n) if n > 0.0 else 0.0)) * d
             f_W = f_W - self.obs_ff_W
         return R_W_R.T @ f_W
+
+    def _contact_feedforward(
+        self, z_W_I: np.ndarray, ramp: float, v_W_R_ref: np.ndarray, airborne: float
+    ) -> np.ndarray:
+        """The observer's feed-forward in contact (N, W; see the module); keeps the part that
+        acts at the tip in ``obs_ff_tip_W``."""
+        p = self.p
+        if self.contact_s == 0.0:
+            self.obs_d0_W = self.obs_d_W.copy()
+        # the change along the normal: the surface's reaction and the gusts
+        dn = ramp * float((self.obs_d_W - self.obs_d0_W) @ z_W_I)
+        lim = p.observer_limit_n
+        ff = min(max(p.observer_fraction * dn, -lim), lim) * z_W_I
+        friction = _ZERO3
+        if p.friction_coeff > 0.0 and dn < 0.0:
+            # Coulomb friction against the planned sliding (regularised as the plant's)
+            v_t = v_W_R_ref - float(v_W_R_ref @ z_W_I) * z_W_I
+            friction = (p.friction_coeff * dn / math.sqrt(float(v_t @ v_t) + _V_EPS2)) * v_t
+            ff = ff + friction
+        self.obs_ff_tip_W = ff  # acts at the tip: its moment is cancelled too
+        if airborne > 0.0:
+            # what was cancelled in free flight when the contact began stays cancelled, and
+            # a share of the change along the surface less the friction expected there
+            ff = ff + airborne * self.obs_d0_W
+            if p.observer_tangent_fraction > 0.0:
+                dd = self.obs_d_W - self.obs_d0_W
+                dd = dd - float(dd @ z_W_I) * z_W_I - friction
+                ff = ff + (airborne * ramp * p.observer_tangent_fraction) * dd
+        return ff
 
     def observe(self, dt_s: float, v_W_R: np.ndarray, f_W_applied: np.ndarray) -> None:
         """Advance the external-force observer (see the module) with the measured velocity
