@@ -87,12 +87,11 @@ control:
     # eps_I = 2 cm: the holder spring's stroke. A normal error below it is the planned push the
     # spring absorbs (the reference is ~1 cm inside the surface): no integration along z_I.
     epsilon_i_m: 0.02
-    # The push in contact, on top of the PID (not in the paper: flightstack/control/position.py).
-    # The P term on the 1 cm depth alone gives 0.08 N, below the holder's 0.5 N preload: the
-    # spring never works and a 1 N wind gust lifts the probe off (wind_6mps). 1.5 N would
-    # compress the spring by a third of its stroke, but the planner's control-aware check then
-    # predicts stick-slip transients at the pass corners and rejects the plan: off (0) until
-    # the corners are planned for it.
+    # A constant push in contact, on top of the PID (not in the paper:
+    # flightstack/control/position.py). Not needed with the disturbance observer below, which
+    # regulates the holder at the planned depth (1.1 N at 4 mm); without it, the P term on the
+    # depth alone pushes below the holder's 0.5 N preload, and 1.5 N of push made the
+    # planner's check predict stick-slip at the pass corners. Off (0).
     contact_force_n: 0.0
     contact_force_ramp_s: 1.0               # ramped in over the 1 s of the planned push
     # Disturbance observer (not in the paper; flightstack/control/position.py): the external
