@@ -190,20 +190,33 @@ class EcLink:
         data = self.port.read()
         if not data:
             return []
-        samples = []
+        read = []  # (seq, device time, re, im, status) of this read's samples
         for kind, seq, payload in self.parser.feed(data):
             if kind == 0x53:
                 t_us, re_v, im_v, status = _SAMPLE.unpack(payload)
-                t_dev = self._unwrap(t_us)
-                samples.append(
-                    EcSample(seq, t_dev, self.clock.stamp(t_dev, now_s), re_v, im_v, status)
-                )
+                read.append((seq, self._unwrap(t_us), re_v, im_v, status))
                 self.rate.tick(now_s)
             elif kind == 0x56:
                 self.ident = payload.decode("ascii", "replace")
             else:
                 self.acks.append((chr(payload[0]) if payload else "", payload[1:2] == b"\x00"))
-        return samples
+        if not read:
+            return []
+        # A sample with newer ones behind it in the same read was sent (so arrived) at least
+        # their device-time difference earlier: without this bound, samples read together
+        # after a stall would all be stamped at the read's time.
+        t_newest = read[-1][1]
+        return [
+            EcSample(
+                seq,
+                t_dev,
+                self.clock.stamp(t_dev, now_s - max(0.0, t_newest - t_dev)),
+                re_v,
+                im_v,
+                status,
+            )
+            for seq, t_dev, re_v, im_v, status in read
+        ]
 
     def _unwrap(self, t_us: int) -> float:
         if self._last_raw_us is not None and t_us < self._last_raw_us - (1 << 31):

@@ -129,30 +129,70 @@ class Tk3Link:
         data = self.port.read()
         if not data:
             return batch
-        for body in self.parser.feed(data):
-            self._dispatch(body, now_s, batch)
+        bodies = self.parser.feed(data)
+        if len(bodies) == 1:
+            self._dispatch(bodies[0], now_s, now_s, batch)
+        else:
+            for body, arrival_s in zip(bodies, self._arrival_bounds(bodies, now_s), strict=True):
+                self._dispatch(body, arrival_s, now_s, batch)
         return batch
 
-    def _dispatch(self, body: bytes, now_s: float, batch: Tk3Batch) -> None:
+    def _stream_clock(self, body: bytes) -> PassiveClock | None:
+        kind = body[0]
+        if kind == 0x49:
+            return self._imu_clock
+        if kind == 0x4D:
+            i = (body[2] & 0x0F) - 1
+            return self._motor_clocks[i] if 0 <= i < len(self._motor_clocks) else None
+        if kind == 0x42:
+            return self._battery_clock
+        if kind == 0x43:
+            return self._mag_clock
+        return None
+
+    def _arrival_bounds(self, bodies: list[bytes], now_s: float) -> list[float]:
+        """Latest possible arrival of each frame of one read.
+
+        All the frames of a read arrived by ``now_s``, but a frame that has a newer frame of
+        its stream behind it in the same read was sent (and so arrived) at least the sequence
+        difference times the stream's period earlier: the passive clock's own model of the
+        sensor. Without this bound, after a stall on both sides two frames of a stream read
+        together both get the read's time as their stamp (the clock believes each arrived
+        with no delay), and the estimator drops the second as out of order.
+        """
+        newest: dict[int, int] = {}  # stream clock -> newest sequence in this read
+        clocks = [self._stream_clock(body) for body in bodies]
+        for body, clock in zip(bodies, clocks, strict=True):
+            if clock is not None:
+                newest[id(clock)] = body[1]
+        return [
+            now_s
+            if clock is None
+            else now_s - ((newest[id(clock)] - body[1]) & 0xFF) * clock.period_s
+            for body, clock in zip(bodies, clocks, strict=True)
+        ]
+
+    def _dispatch(self, body: bytes, arrival_s: float, now_s: float, batch: Tk3Batch) -> None:
+        """One frame; ``arrival_s`` is its latest possible arrival, ``now_s`` the read's."""
         kind = body[0]
         if kind == 0x49:  # I
-            batch.imu.append(tk3.decode_imu(body, self._imu_clock.stamp(body[1], now_s)))
+            batch.imu.append(tk3.decode_imu(body, self._imu_clock.stamp(body[1], arrival_s)))
             self.imu_rate.tick(now_s)
         elif kind == 0x4D:  # M
             i = (body[2] & 0x0F) - 1
             if not 0 <= i < len(self._motor_clocks):
                 self.unknown_motor_ids += 1
                 return
-            m = tk3.decode_motor(body, self._motor_clocks[i].stamp(body[1], now_s))
+            m = tk3.decode_motor(body, self._motor_clocks[i].stamp(body[1], arrival_s))
             self.spinning[i], self.emergency[i] = m.spinning, m.emergency
             self.motor_rates[i].tick(now_s)
             batch.motors.append(m)
         elif kind == 0x42:  # B
             batch.battery.append(
-                tk3.decode_battery(body, self._battery_clock.stamp(body[1], now_s))
+                tk3.decode_battery(body, self._battery_clock.stamp(body[1], arrival_s))
             )
         elif kind == 0x43:  # C
-            batch.mag.append(tk3.decode_mag(body, self._mag_clock.stamp(body[1], now_s)))
+            batch.mag.append(tk3.decode_mag(body, self._mag_clock.stamp(body[1], arrival_s)))
         else:
             msg = tk3.decode_text(body)
             if msg.kind == "?":

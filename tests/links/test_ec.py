@@ -17,6 +17,7 @@ from firmware_sim.devices.ec_instrument import (
     EcInstrumentConfig,
     ec_frame,
 )
+from firmware_sim.devices.ports import PtyPort
 from flightstack.drivers.ec_serial import EcLink, EcParser, encode_command
 
 payloads = st.builds(
@@ -112,3 +113,34 @@ def test_ec_stream_over_a_pty(serve) -> None:
     assert all(b > a for a, b in itertools.pairwise(stamps))
     assert link.parser.crc_errors == 0 and link.parser.duplicates == 0
     assert stamps[-1] == pytest.approx(time.monotonic(), abs=0.1)
+
+
+def test_samples_read_together_after_a_stall_keep_their_spacing() -> None:
+    """Samples that waited in the pty and come in one read are stamped by their device-time
+    spacing, not all at the read's time."""
+    port = PtyPort()
+    link = EcLink(port.slave_path)
+    link.open()
+    period = 0.002
+
+    def sample(seq: int) -> bytes:
+        return ec_frame(b"S", seq, struct.pack("<IffB", 1000 + seq * 2000, 0.0, 0.0, 0))
+
+    def poll_at(now_s: float) -> list[float]:
+        time.sleep(0.01)  # the bytes are through the pty
+        return [s.t_s for s in link.poll(now_s)]
+
+    stamps = []
+    try:
+        for seq in range(4):  # on time
+            port.write(sample(seq))
+            stamps += poll_at(1.0 + seq * period)
+        port.write(sample(4) + sample(5))  # sent late, read together
+        late = poll_at(1.0 + 3 * period + 0.02)
+        stamps += late
+    finally:
+        link.close()
+        port.close()
+    assert len(late) == 2 and len(stamps) == 6
+    assert late[1] - late[0] == pytest.approx(period, abs=1e-9)
+    assert all(b > a for a, b in itertools.pairwise(stamps))

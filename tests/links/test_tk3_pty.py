@@ -7,7 +7,9 @@ import time
 
 import pytest
 
+from firmware_sim.devices.ports import PtyPort
 from firmware_sim.devices.tk3_board import Tk3Board, Tk3BoardConfig
+from flightstack.drivers import tk3
 from flightstack.drivers.tk3_link import Tk3Link, Tk3LinkConfig
 from flightstack.drivers.tk3_sequencer import Phase, SequencerConfig
 
@@ -77,6 +79,39 @@ def test_stream_periods_are_honoured(board_link) -> None:
     stamps = [s.t_s for s in imu]
     assert all(b > a for a, b in itertools.pairwise(stamps))  # monotonic stamps
     assert link.parser.dropped == 0
+
+
+def test_frames_read_together_after_a_stall_keep_distinct_stamps() -> None:
+    """Both sides stalled: two IMU frames wait in the pty and come in one read. Each is
+    stamped no later than it can have arrived, so the stamps stay one period apart (they
+    were both the read's time, and the estimator dropped the second as out of order)."""
+    port = PtyPort()
+    link = Tk3Link(Tk3LinkConfig(path=port.slave_path, imu_rate_hz=IMU_HZ, motor_rate_hz=0.0))
+    link.open(0.0)
+    period = 1.0 / IMU_HZ
+
+    def imu_frame(seq: int) -> bytes:
+        return tk3.frame(b"I" + bytes([seq]) + bytes(12))
+
+    def poll_at(now_s: float) -> list[float]:
+        time.sleep(0.01)  # the bytes are through the pty
+        return [s.t_s for s in link.poll(now_s).imu]
+
+    stamps = []
+    try:
+        for seq in range(4):  # on time
+            port.write(imu_frame(seq))
+            stamps += poll_at(1.0 + seq * period)
+        port.write(imu_frame(4) + imu_frame(5))  # sent late, read together
+        late = poll_at(1.0 + 3 * period + 0.02)
+        port.write(imu_frame(6))
+        stamps += late + poll_at(1.0 + 3 * period + 0.02 + period)
+    finally:
+        link.close()
+        port.close()
+    assert len(late) == 2 and len(stamps) == 7
+    assert late[1] - late[0] == pytest.approx(period, abs=1e-9)
+    assert all(b > a for a, b in itertools.pairwise(stamps))
 
 
 def test_start_sequence_ramp_and_command_watchdog(board_link) -> None:
