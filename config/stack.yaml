@@ -67,26 +67,37 @@ links:
 control:
   position:
     # Gains on the axes of W; the inspection faces the pipe along +x_W (level, yaw 0), so x is
-    # the arm's reach (and roughly the surface normal), y the pipe axis (the passes), z up.
-    # K_P^P: x 8 N/m (w_n = sqrt(8 / 2.25) = 1.9 rad/s), capped by the paper's elastic-joint
-    # condition K_P < k: the probe tip relative to the vehicle is softest in the arm's plane
-    # (x-z), 26.7 N/m over the joint range (nominal joint stiffness + holder spring,
-    # flightstack/control/elastic.py). Along y the 2-DoF arm is rigid (its joints turn about
-    # y): 20 N/m there, against the pipe-axis gusts of wind_6mps. z 16 N/m: the tip's way
-    # around the pipe, where a push F on the 0.2 m pipe is a negative stiffness F / r (5 N/m
-    # at 1 N) and the gusts drove the tip 10-15 deg around it (14 deg off the normal at 8).
-    # As matrices K_P < K / 1.6 over the joint range (tests/control/test_elastic.py), with the
-    # planner's control-aware check on the elastic nominal model as the proof of the rest.
-    kp_n_per_m: [8.0, 20.0, 16.0]
+    # the arm's reach (the surface normal on the side of the pipe, the way around it on top),
+    # y the pipe axis (the passes), z up (the way around the pipe on its side).
+    # K_P^P in the arm's plane (x, z): 16 N/m (w_n = sqrt(16 / 2.25) = 2.7 rad/s), capped by
+    # the paper's elastic-joint condition K_P < k: the probe tip relative to the vehicle is
+    # softest in the arm's plane, 26.7 N/m over the joint range (nominal joint stiffness +
+    # holder spring, flightstack/control/elastic.py), and 16 is K / 1.67. It is this high
+    # because a push F on the 0.2 m pipe is a negative stiffness F / r around it (5.5 N/m at
+    # 1.1 N): the gusts of wind_6mps drove the tip 10-15 deg around the pipe at 8 N/m. x was
+    # 8; on top of the pipe x is the way around it, and there a 1.5 N push slid the tip
+    # around at 8 N/m (the top scan of tests/planning/test_scans.py with a 7 mm depth).
+    # Along y the 2-DoF arm is rigid (its joints turn about y): 20 N/m there, against the
+    # pipe-axis gusts. As matrices K_P < K / 1.6 over the joint range
+    # (tests/control/test_elastic.py), with the planner's control-aware check on the elastic
+    # nominal model as the proof of the rest.
+    kp_n_per_m: [16.0, 20.0, 16.0]
     # K_P^D: zeta = 1 (K_D = 2 sqrt(K_P m), LAAS: 0.81); the derivative is on the vehicle
     # velocity, so it may be well damped without feeling the arm's modes.
-    kd_n_s_per_m: [8.5, 13.4, 12.0]
+    kd_n_s_per_m: [12.0, 13.4, 12.0]
     # K_P^I = K_P / 2 per s: the integral removes a steady model error in ~2 s.
-    ki_n_per_m_s: [4.0, 10.0, 8.0]
+    ki_n_per_m_s: [8.0, 10.0, 8.0]
     derivative_feedback: vehicle   # vehicle = the paper's displaced PD; end_effector = comparison
     # eps_I = 2 cm: the holder spring's stroke. A normal error below it is the planned push the
-    # spring absorbs (the reference is ~1 cm inside the surface): no integration along z_I.
+    # spring absorbs (the reference is 4 mm inside the surface): no integration along z_I.
     epsilon_i_m: 0.02
+    # ... and below zero (not in the paper; flightstack/control/integral.py): the observer
+    # regulates the holder at the planned depth, so the loop settles at e_n = 0, on the edge
+    # of the paper's one-sided zone. In mocap_noisy the estimate's 6 mm of noise along the
+    # normal crossed the edge all the time, only the excursions below zero integrated, and
+    # the rectified noise wound the push back from 1.2 N to 0.3 N over the scan. 2 cm (3 sigma
+    # of that noise): the normal integral acts only on a real depth error.
+    epsilon_i_below_m: 0.02
     # A constant push in contact, on top of the PID (not in the paper:
     # flightstack/control/position.py). Not needed with the disturbance observer below, which
     # regulates the holder at the planned depth (1.1 N at 4 mm); without it, the P term on the
@@ -102,6 +113,8 @@ control:
     # seed aborted on contact lost. Now:
     # - in flight (reference >= 0.5 m above the ground; the ground's reaction is an external
     #   force too) the whole estimate is cancelled, bounded by contact_observer_limit_n;
+    # - in contact, what was cancelled when the contact began stays cancelled (the estimate
+    #   low-passed over 1 s: one sample of it carries ~0.2 N of noise in mocap_noisy);
     # - in contact, the normal share a = 1: the holder is regulated at the planned depth
     #   (mission contact.preload_depth_m, 4 mm: 0.5 N preload + 150 N/m x 4 mm = 1.1 N, below
     #   K_P r; the 1 cm of before would push 2 N and slide the tip around the pipe), with
@@ -422,6 +435,7 @@ gcs:
     CTL_POS_KI_Y: control.position.ki_n_per_m_s[1]
     CTL_POS_KI_Z: control.position.ki_n_per_m_s[2]
     CTL_POS_EPS_I: control.position.epsilon_i_m
+    CTL_POS_EPS_I_LO: control.position.epsilon_i_below_m
     CTL_ATT_KP_X: control.attitude.kp_nm_per_rad[0]
     CTL_ATT_KP_Y: control.attitude.kp_nm_per_rad[1]
     CTL_ATT_KP_Z: control.attitude.kp_nm_per_rad[2]

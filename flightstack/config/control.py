@@ -42,6 +42,13 @@ class PositionControlConfig:
     epsilon_i_m: float = positive(
         "m", 0.1, "dead zone: no integration along z_I while 0 < e_n < this"
     )
+    epsilon_i_below_m: float = param(
+        "m",
+        0.0,
+        0.1,
+        "dead zone below: no integration along z_I while -this < e_n <= 0 either (0: the "
+        "paper's one-sided zone)",
+    )
     contact_force_n: float = param(
         "N",
         0.0,

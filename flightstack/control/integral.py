@@ -18,6 +18,15 @@ normal component stops; above ``eps_I`` (contact lost, or the surface farther th
 or at ``e_n <= 0`` (deeper than planned) the whole error integrates. ``F_I`` exists only in
 contact (paper: "while performing the task, namely when the sensor is in contact"), so out of
 contact ``sigma_dot = e_E``.
+
+**The zone below zero** (``epsilon_i_below_m``, not in the paper). The one-sided zone assumes
+the loop settles at ``e_n > 0`` (the push is ``K_P`` times the planned depth). With the
+disturbance observer regulating the holder at the planned depth (:mod:`.position`, share
+a = 1) the loop settles at ``e_n = 0``, on the zone's edge: then the estimate's noise (mocap_noisy:
+6 mm std along the normal) crosses the edge all the time, only the excursions below zero
+integrate, and the rectified noise winds the normal integral back until the probe lifts off
+(the contact force went from 1.2 N to 0.3 N over the scan). Extending the zone to
+``-epsilon_i_below_m < e_n`` keeps the integral out of the band the observer regulates.
 """
 
 from __future__ import annotations
@@ -26,14 +35,19 @@ import numpy as np
 
 
 def dead_zone_rate(
-    e_E_W: np.ndarray, R_W_I: np.ndarray, in_contact: bool, epsilon_i_m: float
+    e_E_W: np.ndarray,
+    R_W_I: np.ndarray,
+    in_contact: bool,
+    epsilon_i_m: float,
+    epsilon_below_m: float = 0.0,
 ) -> np.ndarray:
-    """``sigma_dot`` (m, W axes) of the end-effector error ``e_E_W`` (see the module)."""
+    """``sigma_dot`` (m, W axes) of the end-effector error ``e_E_W`` (see the module);
+    ``epsilon_below_m`` > 0 extends the zone to ``-epsilon_below_m < e_n <= 0``."""
     if not in_contact:
         return e_E_W
     z_I = R_W_I[:, 2]
     e_n = float(z_I @ e_E_W)
-    if 0.0 < e_n < epsilon_i_m:
+    if -epsilon_below_m < e_n < epsilon_i_m:
         return e_E_W - e_n * z_I
     return e_E_W
 

@@ -41,6 +41,7 @@ class PositionParams:
     sigma_max_m_s: np.ndarray  # (3,) per-axis bound of the integral state sigma
     epsilon_i_m: float  # dead-zone threshold along z_I
     derivative: str  # "vehicle" (displaced PD, the paper) or "end_effector" (comparison)
+    epsilon_i_below_m: float = 0.0  # ... and below zero (0: the paper's one-sided zone)
     contact_force_n: float = 0.0  # push along z_I in contact, on top of the PID
     contact_force_ramp_s: float = 1.0  # ... ramped in over this
     observer_rad_s: float = 0.0  # in contact: external-force observer bandwidth (0: off)
@@ -94,6 +95,7 @@ def control_params(cfg: Any) -> ControlParams:
             ev_max_m_s=_ro(p.velocity_error_limit_m_s),
             sigma_max_m_s=_state_bound(p.integral_limit_n, ki_p),
             epsilon_i_m=float(p.epsilon_i_m),
+            epsilon_i_below_m=float(p.epsilon_i_below_m),
             derivative=str(p.derivative_feedback),
             contact_force_n=float(p.contact_force_n),
             contact_force_ramp_s=float(p.contact_force_ramp_s),

@@ -27,7 +27,8 @@ estimate follows the true force through ``L / (s + L)``). What is fed forward
 
 - in free flight, weighted by ``airborne`` (0 on the ground, whose reaction is an external
   force too): the whole estimate, bounded by ``observer_limit_n``; it acts on the airframe;
-- in contact: what was cancelled when the contact began stays cancelled; the share
+- in contact: what was cancelled when the contact began stays cancelled (the estimate
+  low-passed over 1 s, not one noisy sample); the share
   ``observer_fraction`` (a) of the change along ``z_I`` since then (ramped in with the push,
   bounded); a Coulomb feed-forward ``mu |dn|`` along the planned sliding (the vehicle's
   nominal velocity projected on the surface); the share ``observer_tangent_fraction`` of the
@@ -74,6 +75,10 @@ from .small import clamp
 _ZERO3 = np.zeros(3)
 _ZERO3.flags.writeable = False
 _V_EPS2 = 0.002**2  # (m/s)^2: friction regularised below 2 mm/s of planned sliding
+# The estimate held from the contact's start is the estimate low-passed over ~1 s, not one
+# sample: with noisy MoCap (mocap_noisy) the observer's estimate has ~0.2 N of noise, and one
+# sample held for the whole scan offsets the regulated depth by 0.2 N / K_n ~ 4 mm.
+_HOLD_TAU_S = 1.0
 
 
 @dataclass
@@ -101,7 +106,8 @@ class PositionLaw:
         self.contact_s = 0.0  # time in contact, for the push's ramp
         self.obs_z = None  # observer's momentum integral (m v, W); None: start afresh
         self.obs_d_W = np.zeros(3)  # external force estimate (N, W)
-        self.obs_d0_W = np.zeros(3)  # ... at the first cycle in contact
+        self.obs_d_lp_W = np.zeros(3)  # ... low-passed over _HOLD_TAU_S
+        self.obs_d0_W = np.zeros(3)  # ... the low-passed one at the first cycle in contact
         self.obs_ff_W = _ZERO3  # last feed-forward (N, W), subtracted from f_W
         self.obs_ff_tip_W = _ZERO3  # ... the part of it that acts at the tip (contact)
         self.use_ee_derivative = False
@@ -179,7 +185,7 @@ class PositionLaw:
         acts at the tip in ``obs_ff_tip_W``."""
         p = self.p
         if self.contact_s == 0.0:
-            self.obs_d0_W = self.obs_d_W.copy()
+            self.obs_d0_W = self.obs_d_lp_W.copy()
         # the change along the normal: the surface's reaction and the gusts
         dn = ramp * float((self.obs_d_W - self.obs_d0_W) @ z_W_I)
         lim = p.observer_limit_n
@@ -207,8 +213,10 @@ class PositionLaw:
         mv = self.m11_kg * v_W_R
         if self.obs_z is None:
             self.obs_z = mv.copy()
+            self.obs_d_lp_W = np.zeros(3)
         d = self.p.observer_rad_s * (mv - self.obs_z)
         self.obs_d_W = d
+        self.obs_d_lp_W = self.obs_d_lp_W + (min(1.0, dt_s / _HOLD_TAU_S)) * (d - self.obs_d_lp_W)
         self.obs_z = self.obs_z + dt_s * (f_W_applied - self.g1_W + d)
 
     def integrate(
@@ -217,5 +225,8 @@ class PositionLaw:
         """Advance ``sigma`` with the dead zone of the interaction frame (see .integral), and
         the time in contact of the push's ramp."""
         self.contact_s = self.contact_s + dt_s if in_contact else 0.0
-        rate = dead_zone_rate(self.state.e_E_W, R_W_I, in_contact, self.p.epsilon_i_m)
-        integrate_clamped(self.state.sigma_W, rate, dt_s, self.p.sigma_max_m_s, unwind_only)
+        p = self.p
+        rate = dead_zone_rate(
+            self.state.e_E_W, R_W_I, in_contact, p.epsilon_i_m, p.epsilon_i_below_m
+        )
+        integrate_clamped(self.state.sigma_W, rate, dt_s, p.sigma_max_m_s, unwind_only)

@@ -47,7 +47,10 @@ from .nominal_plant import NominalPlant
 from .pipe import Pipe
 
 SETTLE_WINDOW_S = 1.0
-SETTLE_TOL = {"pos": 3e-3, "vel": 3e-3, "ang": 3e-3, "props": 0.1, "obs": 3e-3}
+# The observer's state creeps (the friction and the push it estimates settle slowly): at
+# 3e-3 a pass was cut while it still drifted, and the prediction came out 0.15 deg optimistic
+# at the next transition (tests/planning/test_check.py); at 1e-3 it stays on the safe side.
+SETTLE_TOL = {"pos": 3e-3, "vel": 3e-3, "ang": 3e-3, "props": 0.1, "obs": 1e-3}
 KEEP_BEFORE_END_S = 1.0
 MIN_SKIP_S = 1.0
 
@@ -318,8 +321,12 @@ def _relative_state(plant: NominalPlant, ctl: VehicleController, ref, k: int) ->
         "ang": np.concatenate([np.array(plant.R), plant.w, ctl.attitude.state.int_e_R]),
         "props": np.array(plant.props),
         # the disturbance observer's estimate (N) and momentum integral relative to the
-        # nominal's (N s): part of the closed loop's state
-        "obs": np.concatenate([ctl.position.obs_d_W, _obs_momentum(ctl, ref, k)]),
+        # nominal's (N s): part of the closed loop's state; out of contact also the estimate's
+        # low-pass, whose value the next contact holds (in contact it is out of the loop)
+        "obs": np.concatenate(
+            [ctl.position.obs_d_W, _obs_momentum(ctl, ref, k)]
+            + ([] if ref["in_contact"][k] else [ctl.position.obs_d_lp_W])
+        ),
     }
 
 

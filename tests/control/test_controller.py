@@ -169,12 +169,13 @@ def test_the_contact_observer_cancels_a_share_of_the_normal_change_in_contact(mo
         law.observe(dt, v, ctl.g1_W)
         v = v + dt * d_true / m
     np.testing.assert_allclose(law.obs_d_W, d_true, atol=1e-3)
+    assert 0.9 < law.obs_d_lp_W[0] / d_true[0] < 0.97  # the 1 s low-pass after 3 s: 1 - e^-3
     # in contact from here: the change since the first cycle in contact is cancelled
     p_E = _tip(model)
     R_W_I = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # z_I = +x_W
     touch = replace(_ref(model, p_E), in_contact=True, R_W_I=R_W_I)
-    before = law.obs_d_W.copy()
-    _step(ctl, model, touch, p_E)  # latches the estimate, then observes this cycle
+    before = law.obs_d_lp_W.copy()
+    _step(ctl, model, touch, p_E)  # latches the low-passed estimate, then observes this cycle
     np.testing.assert_allclose(law.obs_d0_W, before, atol=1e-12)
     law.contact_s = 10.0  # past the ramp
     law.obs_d_W = law.obs_d0_W + np.array([-2.0, 0.5, 0.0])  # the surface pushes back 2 N
@@ -202,9 +203,10 @@ def test_in_free_flight_the_observer_cancels_the_whole_external_force_only_off_t
     law.obs_d_W = np.array([-3.0, 0.0, 0.0])  # bounded by the limit (2 N)
     f_big = law.force(np.eye(3), p_E, p_E, Z3, Z3, Z3, airborne=1.0)
     np.testing.assert_allclose(f_ground - f_big, [-2.0, 0.0, 0.0], atol=1e-12)
-    # contact: at its start the estimate is latched; later the normal follows, the tangent not
+    # contact: at its start the (low-passed) estimate is latched; later the normal follows,
+    # the tangent not
     z_I = np.array([1.0, 0.0, 0.0])
-    law.obs_d_W = np.array([-1.2, 0.4, 0.3])
+    law.obs_d_W = law.obs_d_lp_W = np.array([-1.2, 0.4, 0.3])
     law.contact_s = 0.0
     law.force(np.eye(3), p_E, p_E, Z3, Z3, Z3, z_W_I=z_I, airborne=1.0)
     np.testing.assert_allclose(law.obs_ff_W, [-1.2, 0.4, 0.3], atol=1e-12)

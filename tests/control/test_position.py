@@ -109,6 +109,16 @@ def test_outside_the_band_everything_integrates(e_n):
     np.testing.assert_array_equal(dead_zone_rate(e, R_W_I, True, EPS_I), e)
 
 
+@pytest.mark.parametrize(("e_n", "stops"), [(-0.0199, True), (0.0, True), (-0.02, False)])
+def test_the_zone_below_zero_extends_the_band_downwards(e_n, stops):
+    """``epsilon_i_below_m`` (not in the paper): ``-below < e_n < eps_I`` stops the normal."""
+    e = TANGENT + e_n * Z_I
+    rate = dead_zone_rate(e, R_W_I, True, EPS_I, 0.02)
+    np.testing.assert_allclose(rate, TANGENT if stops else e, atol=1e-15)
+    if e_n < 0.0:  # the paper's one-sided zone integrates all of it
+        np.testing.assert_array_equal(dead_zone_rate(e, R_W_I, True, EPS_I), e)
+
+
 def test_out_of_contact_there_is_no_interaction_frame():
     e = TANGENT + 0.01 * Z_I
     np.testing.assert_array_equal(dead_zone_rate(e, R_W_I, False, EPS_I), e)

@@ -4,6 +4,8 @@ rates are fine enough, and it does catch a plan the propellers cannot fly."""
 
 from __future__ import annotations
 
+import dataclasses as dc
+
 import numpy as np
 import pytest
 from conftest import scan_variant
@@ -73,6 +75,10 @@ def test_check_catches_what_the_propellers_cannot_fly(model, control_cfg, missio
 @pytest.fixture(scope="module")
 def short_side(mission, plans):
     m = scan_variant(mission, (85.0, 95.0), axial=(-0.06, 0.06))
+    # a longer hover before the approach: a stretch the fast-forward skips in any case (in
+    # contact, the friction keeps the observer's estimate moving by a few mN/s, above
+    # SETTLE_TOL, on most passes)
+    m = dc.replace(m, approach=dc.replace(m.approach, hold_s=6.0))
     return m, plans.get(("check", "side"), m, run_check=False)
 
 

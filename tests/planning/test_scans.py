@@ -74,8 +74,10 @@ def test_frozen_arm_fails_or_loses_margin(scan, mission, model, robot_cfg, contr
         fz = Planner(model, robot_cfg, control_cfg, relaxed).plan(
             frozen_arm=q_frozen, run_check=False
         )
-    except PlanningError as e2:  # or it cannot fly at all (propellers out of range)
-        assert e2.constraint == "input_margin"
+    except PlanningError as e2:
+        # or it cannot fly at all: the propellers out of range somewhere, or the feasible
+        # vehicle poses of neighbouring samples do not connect (it would have to jump)
+        assert e2.constraint in ("input_margin", "continuity")
         print(f"{name}, arm frozen, margin 0 allowed: still infeasible: {e2}")
         return
     tilt = np.degrees(np.abs(fz.resolution.pitch)).max()
