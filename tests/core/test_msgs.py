@@ -92,3 +92,36 @@ def test_topic_families_and_unknown_topics():
 def test_unknown_field_is_an_error():
     with pytest.raises(TypeError, match="no field"):
         Imu(gyro=[1, 2, 3])
+
+
+def _generic(cls, *args, **values):
+    """``cls`` built by the generic constructor (the reference of the generated ones)."""
+    m = cls.__new__(cls)
+    msgs._GENERIC_INIT(m, *args, **values)
+    return m
+
+
+@pytest.mark.parametrize("cls", ALL_MESSAGES, ids=lambda c: c.__name__)
+def test_generated_constructor_equals_the_generic_one(cls):
+    rng = np.random.default_rng(100 + cls.MSG_ID)
+    values = {f.name: getattr(random_message(cls, rng), f.name) for f in cls.FIELDS}
+    for f in cls.FIELDS:  # every way a vector may come: array, list, tuple, wrong dtype
+        if f.is_vector:
+            v = values[f.name]
+            values[f.name] = [v, v.tolist(), tuple(v.tolist()), v.astype(np.float32)][f.count % 4]
+    for args, kw in (((), {}), ((1.5,), {}), ((1.5, 2.5), values)):
+        a, b = cls(*args, **kw), _generic(cls, *args, **kw)
+        assert a == b and a.encode() == b.encode()
+        for f in cls.FIELDS:
+            x, y = getattr(a, f.name), getattr(b, f.name)
+            assert type(x) is type(y)
+            if f.is_vector:
+                assert x.dtype == y.dtype and x.shape == y.shape
+                src = kw.get(f.name)
+                assert x is not src  # a copy: the caller's array may change afterwards
+    if any(f.is_vector for f in cls.FIELDS):
+        name = next(f.name for f in cls.FIELDS if f.is_vector)
+        with pytest.raises(ValueError, match="expected"):
+            cls(**{name: [1.0] * 17})
+        with pytest.raises(ValueError, match="expected"):
+            _generic(cls, **{name: [1.0] * 17})
