@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import ipaddress
 import math
+import select
 import socket
 import struct
 from dataclasses import dataclass, field
@@ -147,6 +148,10 @@ class NatNetClient:
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind((config.host, config.port))
         self._sock.setblocking(False)
+        # poll(0) before each recv: at 1 kHz nearly every call finds nothing, and a recv that
+        # finds nothing costs a 64 KiB buffer and an exception (~3x the poll)
+        self._poller = select.poll()
+        self._poller.register(self._sock, select.POLLIN)
         self._last_frame: int | None = None
         self.datagrams = 0
         self.frames = 0
@@ -170,13 +175,15 @@ class NatNetClient:
     def poll(self, now_s: float) -> list[MocapPose]:
         """Every pose in the datagrams waiting now; ``now_s`` is their arrival time."""
         poses: list[MocapPose] = []
-        while True:
+        ready = self._poller.poll
+        while ready(0):  # readable, or an error pending (POLLERR: recv raises it)
             try:
                 data = self._sock.recv(65536)
             except (BlockingIOError, ConnectionRefusedError):
                 return poses
             self.datagrams += 1
             self._handle(data, now_s, poses)
+        return poses
 
     def _handle(self, data: bytes, now_s: float, poses: list[MocapPose]) -> None:
         if len(data) < 4:
@@ -242,4 +249,6 @@ class NatNetClient:
         }
 
     def close(self) -> None:
+        if self._sock.fileno() >= 0:
+            self._poller.unregister(self._sock)
         self._sock.close()

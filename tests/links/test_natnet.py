@@ -150,3 +150,33 @@ def test_parse_frame_rejects_trailing_bytes_and_truncation() -> None:
     bad_count = struct.pack("<II", 0, 10**6) + payload[8:]
     with pytest.raises(NatNetFormatError):
         parse_frame(bad_count)
+
+
+def test_one_poll_takes_every_waiting_datagram_and_an_empty_poll_nothing() -> None:
+    """The poll(0) before each recv: nothing waiting gives nothing; everything that waits
+    (here 5 frames sent before the call) comes in one call; a refused port is no error."""
+    client = NatNetClient(NatNetClientConfig(port=0))
+    server = NatNetServer(NatNetConfig(rate_hz=100.0, latency_s=0.0))
+    udp = NatNetUdpServer(server, client.address)
+    try:
+        assert client.poll(0.0) == []
+        server.set_body_pose("othex", (1.0, -2.0, 1.5), Q)
+        for k in range(5):
+            udp.service(1.0 + k * 0.01)
+        time.sleep(0.05)  # loopback delivers at once; leave room for a loaded machine
+        assert len(client.poll(2.0)) == 5 * 2 and client.poll(2.0) == []
+        client.connect(("127.0.0.1", _closed_udp_port()))  # an ICMP "port unreachable" back
+        time.sleep(0.05)
+        assert client.poll(3.0) == []
+    finally:
+        udp.close()
+        client.close()
+    client.close()  # twice: no error
+
+
+def _closed_udp_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
