@@ -236,6 +236,11 @@ estimation:
                                         # frames; 40 leaves room for model mismatch, while a 1 cm
                                         # jump is ~400
     max_consecutive_rejects: 20         # 0.2 s of gated poses at 100 Hz: re-initialise from MoCap
+    reinit_consistency_m: 0.05          # ... if those 20 poses move as one body would (within
+                                        # 5 cm RMS of a constant-velocity line; the 1 cm noise of
+                                        # mocap_noisy is well inside). A MoCap that reports noise
+                                        # as tracked (30 cm per frame) is not trusted: no pose is
+                                        # fused, MOCAP_STALE after stale_s, the failsafe
     stale_s: 0.5                        # [LAAS] a state older than 0.5 s is stale
     history_s: 0.25                     # [LAAS pom] 0.25 s of history: poses up to 250 ms late
     future_tolerance_s: 0.002           # capture stamps up to 2 ms after the newest IMU sample

@@ -54,6 +54,12 @@ class MocapConfig:
     max_consecutive_rejects: int = param(
         "-", 1, 1000, "this many gated poses in a row re-initialise the filter from the next"
     )
+    reinit_consistency_m: float = positive(
+        "m",
+        1.0,
+        "... only if they lie within this RMS of one constant-velocity motion (the filter "
+        "lost the vehicle); poses that scatter more are garbage and re-initialise nothing",
+    )
     stale_s: float = positive("s", 10.0, "no fused vehicle MoCap for this long raises MOCAP_STALE")
     history_s: float = positive("s", 2.0, "IMU history kept for late poses; older ones are dropped")
     future_tolerance_s: float = param(

@@ -15,7 +15,9 @@ right after an initialisation when ``P`` dominates ``S``. Gated poses count too 
 noise is what trips the gate). Only the *spread* counts, not the mean: a lasting jump of
 the MoCap frame is a constant innovation with no spread, which must stay gated (and
 re-initialise the filter) rather than pass as noise. The scale never goes below 1: the
-configuration is the best the MoCap can do.
+configuration is the best the MoCap can do; above ``max`` (``beyond``) the MoCap is not
+measuring the body at all (a marker set reporting noise as tracked), and none of its poses is
+fused until the spread comes back under it.
 """
 
 from __future__ import annotations
@@ -35,6 +37,9 @@ class NoiseScale:
         self.every = min(every, max(window, 1))
         self.scale_p = 1.0  # position variance scale
         self.scale_a = 1.0  # attitude variance scale
+        # the noise seen is beyond the largest scale: the MoCap is not measuring the body (it
+        # reports noise as tracked); the estimator fuses none of its poses while this holds
+        self.beyond = False
         n = max(window, 1)
         self._y = np.zeros((n, 6))
         self._s = np.zeros((n, 6))
@@ -65,6 +70,7 @@ class NoiseScale:
         mad = np.median(np.abs(Y - np.median(Y, axis=0)), axis=0)
         R_est = (MAD_TO_STD * mad) ** 2 - np.median(H, axis=0)
         ratio = R_est / self.R_nominal
+        self.beyond = bool(max(ratio[:3].mean(), ratio[3:].mean()) > self.max_scale)
         self.scale_p = float(np.clip(ratio[:3].mean(), 1.0, self.max_scale))
         self.scale_a = float(np.clip(ratio[3:].mean(), 1.0, self.max_scale))
         return True

@@ -15,12 +15,16 @@ Pure: samples in (with their times on the stack's clock), state out. Life cycle:
    (:mod:`.late_fusion`) unless the gate rejects it;
 3. a NaN/Inf IMU sample or pose value, a non-finite state or a covariance that is no longer
    positive definite resets to 1 (NAN_RESET held until converged again); so does a run of
-   ``max_consecutive_rejects`` gated poses (the filter lost the vehicle: trust the MoCap).
+   ``max_consecutive_rejects`` gated poses (the filter lost the vehicle: trust the MoCap),
+   provided they move as one body would (within ``reinit_consistency_m`` RMS of a
+   constant-velocity line): a MoCap that reports noise as a tracked body re-initialises
+   nothing, no pose is fused, and MOCAP_STALE makes the state unhealthy after ``stale_s``.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from types import SimpleNamespace
 
@@ -53,6 +57,9 @@ class Counters:
     poses_out_of_order: int = 0
     poses_invalid: int = 0
     resets: int = 0  # re-initialisations after NaN, broken covariance or lost track
+    reinits_refused: int = 0  # lost track, but the gated poses were not one motion: kept
+    poses_beyond_noise: int = 0  # gated: their spread is beyond noise_scale_max (garbage)
+    poses_scattered: int = 0  # gated: the poses gated before them were not one motion
     reopened: int = 0  # covariance re-opened after the MoCap noise scale jumped
     last_delay_steps: int = 0  # how many stored steps the last fused pose went back
 
@@ -126,6 +133,9 @@ class VehicleEstimator:
         self.t_pose_s = -math.inf  # capture time of the newest fused pose
         self.updates_since_init = 0
         self.consecutive_rejects = 0
+        self._rejected: deque[tuple[float, list[float]]] = deque(
+            maxlen=mc.max_consecutive_rejects
+        )  # (capture time, position) of the poses gated in a row
         self.sticky = 0  # bits NAN_RESET, IMU_GAP, MOCAP_REJECTED, MOCAP_TOO_LATE (an int)
         self.last_reset_reason = ""
         self._gyro_l = [0.0, 0.0, 0.0]  # newest IMU sample (plain floats)
@@ -232,17 +242,32 @@ class VehicleEstimator:
         corr = self.updater.correction(x_c, P_c, p_W_M, q_W_M / qn, mc.gate_chi2)
         R_used = np.diagonal(self.updater.R_meas)
         old_scale = max(self.noise.scale_p, self.noise.scale_a)
+        # The poses gated in a row so far scatter more than a body can move: the MoCap reports
+        # noise as tracked. Then no pose is fused, and the noise adaptation (which follows the
+        # garbage up) may not re-open the covariance: with it re-opened, one garbage pose in
+        # the gate moved the state by 25 cm, and the velocity with it.
+        scattered = len(self._rejected) >= _SCATTER_MIN_POSES and not _one_motion(
+            self._rejected, mc.reinit_consistency_m
+        )
         if corr.S_diag is not None and self.noise.observe(corr.innovation, corr.S_diag, R_used):
             self.updater.set_noise_scale(self.noise.scale_p, self.noise.scale_a)
-            if max(self.noise.scale_p, self.noise.scale_a) > 2.0 * old_scale:
+            if not scattered and max(self.noise.scale_p, self.noise.scale_a) > 2.0 * old_scale:
                 self._reopen()
-        if not corr.accepted:
+        if self.noise.beyond:
+            c.poses_beyond_noise += 1
+        if scattered:
+            c.poses_scattered += 1
+        if not corr.accepted or self.noise.beyond or scattered:
             c.poses_gated += 1
             self.consecutive_rejects += 1
             self.sticky |= _MOCAP_REJECTED
+            self._rejected.append((t_capture_s, p_l))
             if self.consecutive_rejects >= mc.max_consecutive_rejects:
-                self._reset("lost track: poses gated in a row", nan=False)
-                self._initialise(t_capture_s, p_W_M, q_W_M / qn)
+                if not scattered and _one_motion(self._rejected, mc.reinit_consistency_m):
+                    self._reset("lost track: poses gated in a row", nan=False)
+                    self._initialise(t_capture_s, p_W_M, q_W_M / qn)
+                else:
+                    c.reinits_refused += 1
             return GATED
         if self._linear:
             carry_linear(self.history, s, corr.B, corr.w)
@@ -262,6 +287,7 @@ class VehicleEstimator:
         c.poses_fused += 1
         c.last_delay_steps = self.history.head - s
         self.consecutive_rejects = 0
+        self._rejected.clear()
         self.updates_since_init += 1
         if self.updates_since_init >= self.cfg.init.min_updates:
             self.sticky &= ~_NAN_RESET  # converged again after a reset
@@ -306,6 +332,7 @@ class VehicleEstimator:
         self.initialised = True
         self.updates_since_init = 1
         self.consecutive_rejects = 0
+        self._rejected.clear()
         self.t_pose_s = t_capture_s
         self.sticky &= ~(_IMU_GAP | _MOCAP_REJECTED | _MOCAP_TOO_LATE)
 
@@ -419,3 +446,17 @@ _G = -float(G_W[2])
         Flag.BIAS_LIMIT, Flag.MOCAP_NOISE_ADAPTED,
     )
 )  # fmt: skip
+
+
+_SCATTER_MIN_POSES = 5  # gated poses in a row before their scatter is judged
+
+
+def _one_motion(poses: deque[tuple[float, list[float]]], rms_max_m: float) -> bool:
+    """The poses' positions lie within ``rms_max_m`` RMS of one constant-velocity line: a
+    body the filter lost, not a MoCap reporting noise as a tracked body."""
+    t = np.array([tp[0] for tp in poses])
+    p = np.array([tp[1] for tp in poses])
+    A = np.stack([np.ones_like(t), t - t.mean()], axis=1)
+    coef = np.linalg.lstsq(A, p, rcond=None)[0]
+    r = p - A @ coef
+    return float(np.sqrt(np.mean(np.sum(r * r, axis=1)))) <= rms_max_m

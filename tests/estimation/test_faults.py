@@ -114,6 +114,27 @@ def test_a_lasting_jump_of_the_mocap_reinitialises_after_the_configured_rejectio
     assert err_new < 0.002
 
 
+def test_a_mocap_reporting_noise_as_tracked_is_not_fused_and_goes_stale(cfg):
+    """30 cm of noise per frame, still 'tracked': the gated poses are not one motion, so none
+    is fused (not through the noise adaptation either) and the filter is not re-initialised on
+    them; it coasts on the IMU, and MOCAP_STALE makes the state unhealthy after stale_s."""
+    rng = np.random.default_rng(5)
+
+    def garbage(frames):
+        bad = frames.k_capture >= K_FAULT
+        frames.p_W[bad] += rng.normal(0.0, 0.3, (int(bad.sum()), 3))
+
+    r = simulate(cfg, MocapModel(), 3.0, seed=38, edit_frames=garbage)
+    c = r.est.counters
+    assert c.resets == 0 and c.reinits_refused > 0 and c.poses_scattered > 0
+    assert c.poses_gated > 2 * cfg.mocap.max_consecutive_rejects
+    stale = ((r.flags & Flag.MOCAP_STALE) != 0) & (r.t_s > 1.0)  # (stale before the first)
+    t_stale = r.t_s[np.argmax(stale)]
+    assert 2.0 + cfg.mocap.stale_s - 0.02 <= t_stale <= 2.0 + cfg.mocap.stale_s + 0.02
+    assert not any(is_healthy(int(f)) for f in r.flags[r.t_s >= t_stale])
+    assert np.linalg.norm(r.p_err_m[-1]) < 0.005  # 1 s on the IMU alone, no garbage in it
+
+
 def test_invalid_poses_are_counted_not_fused(cfg):
     def corrupt(frames):
         frames.p_W[frame_at(frames, K_FAULT)] = np.nan

@@ -82,16 +82,11 @@ def test_arm_fault_aborts_and_lands(tmp_path):
     assert_safe_landing(f, "arm fault", t)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the UKF re-initialises from a garbage MoCap pose after 20 rejections and is then "
-    "'healthy' on it: the retreat is flown on a wrong position and a propeller strikes the pipe "
-    "(a re-initialisation needs a consistency check against the inertial prediction)",
-)
 def test_estimator_unhealthy_aborts_and_lands(tmp_path):
     # The vehicle's MoCap body turns to noise (1000x its 0.3 mm: ~0.3 m per axis) while it
-    # keeps reporting it as tracked: the poses are gated out until the filter re-initialises
-    # from one, and a re-initialised filter is not healthy until it has converged. (A 1 s
+    # keeps reporting it as tracked: the poses are gated out and, since they do not move as
+    # one body, never re-initialise the filter (estimation.mocap.reinit_consistency_m); the
+    # noise adaptation lets a few in with the covariance they deserve. (A 1 s
     # frozen IMU is not enough: the filter re-initialises and is healthy again within 30 ms,
     # under the 0.1 s the failsafe waits, and the scan goes on.)
     bad_pose = dict(fault("mocap", kind="noisy", index=0), magnitude=1000.0)
