@@ -538,14 +538,22 @@ def test_static_push_keeps_contact_and_the_attitude_error_falls_below_1_deg(push
     assert x["force_mean_n"] == pytest.approx(expected, rel=0.3)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="design: the push is K_P^P x 1 cm = 0.08 N, below the holder spring's 0.5 N preload "
-    "(config/robot/othex.yaml), and the dead zone (eps_I 2 cm) stops the normal integral: "
-    "the spring cannot compress (docs/flight.md, 'Known problems')",
-)
 def test_static_push_compresses_the_holder_spring(push_run):
-    assert push_figures(push_run)["compression_min_m"] > 0.0
+    """Once the push has ramped in (1 s) and settled (1 s more), the disturbance observer
+    holds the holder at the planned depth: the spring is compressed all the time, by about
+    the depth. (The paper's law alone pushes K_P^P x 1 cm, below the holder's 0.5 N preload,
+    and the dead zone stops the normal integral: the spring never compressed.)"""
+    p = push_run.marks["position"]
+    if not (p.observer_rad_s > 0.0 and p.observer_fraction == 1.0):
+        pytest.skip("the configured law does not regulate the holder (observer off)")
+    tr = push_run.truth
+    t_c = push_figures(push_run)["t_touch"]
+    settled = push_run.window(t_c + 2.0, push_run.marks["end"])
+    compression = tr["spring_compression_m"][settled]
+    print(f"\ncompression after 2 s: min {1e3 * compression.min():.2f} mm, "
+          f"mean {1e3 * compression.mean():.2f} mm (depth {1e3 * PUSH_DEPTH_M:.0f} mm)")
+    assert compression.min() > 0.5 * PUSH_DEPTH_M
+    assert compression.mean() == pytest.approx(PUSH_DEPTH_M, rel=0.3)
 
 
 def test_end_effector_pd_diverges_where_the_displaced_pd_holds(sitl_factory, tmp_path):
