@@ -550,8 +550,10 @@ def test_static_push_compresses_the_holder_spring(push_run):
     t_c = push_figures(push_run)["t_touch"]
     settled = push_run.window(t_c + 2.0, push_run.marks["end"])
     compression = tr["spring_compression_m"][settled]
-    print(f"\ncompression after 2 s: min {1e3 * compression.min():.2f} mm, "
-          f"mean {1e3 * compression.mean():.2f} mm (depth {1e3 * PUSH_DEPTH_M:.0f} mm)")
+    print(
+        f"\ncompression after 2 s: min {1e3 * compression.min():.2f} mm, "
+        f"mean {1e3 * compression.mean():.2f} mm (depth {1e3 * PUSH_DEPTH_M:.0f} mm)"
+    )
     assert compression.min() > 0.5 * PUSH_DEPTH_M
     assert compression.mean() == pytest.approx(PUSH_DEPTH_M, rel=0.3)
 
