@@ -121,11 +121,14 @@ control:
     #   contact_kp_extra_n_per_m more stiffness along the normal; half the change along the
     #   surface less the expected friction (the gusts there; the whole of it fails the
     #   planner's check); a Coulomb feed-forward along the planned sliding and its moment.
-    # 6 rad/s is below the arm's modes (16-19 rad/s); 8 did not help in wind.
-    contact_observer_rad_s: 6.0             # rad/s, its bandwidth (0: off, the paper's law)
+    # 9 rad/s is below the arm's modes (16-19 rad/s). With 6 and 40 N/m a lull in the gusts
+    # at the end of a pass still lifted the probe for a moment in one seed (wind_6mps 20190522:
+    # the tip then slid 3 cm around the pipe, 11.3 deg off the normal); 9 rad/s and 80 N/m:
+    # 10.1 deg, with nominal and mocap_noisy unchanged (5.3 / 7.6 deg, seed 20190521).
+    contact_observer_rad_s: 9.0             # rad/s, its bandwidth (0: off, the paper's law)
     contact_observer_fraction: 1.0          # the normal share in contact
     contact_observer_limit_n: 6.0           # N, mean wind ~2.6 N + 3 sigma of gusts
-    contact_kp_extra_n_per_m: 40.0          # N/m, in contact along the normal
+    contact_kp_extra_n_per_m: 80.0          # N/m, in contact along the normal
     contact_observer_tangent_fraction: 0.5  # in contact, along the surface
     contact_friction_coeff: 0.3             # the mission's tip-on-steel friction
     error_limit_m: [0.5, 0.5, 0.5]          # at most 4 N of P action per axis
