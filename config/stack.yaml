@@ -121,10 +121,11 @@ control:
     #   contact_kp_extra_n_per_m more stiffness along the normal; half the change along the
     #   surface less the expected friction (the gusts there; the whole of it fails the
     #   planner's check); a Coulomb feed-forward along the planned sliding and its moment.
-    # 9 rad/s is below the arm's modes (16-19 rad/s). With 6 and 40 N/m a lull in the gusts
-    # at the end of a pass still lifted the probe for a moment in one seed (wind_6mps 20190522:
-    # the tip then slid 3 cm around the pipe, 11.3 deg off the normal); 9 rad/s and 80 N/m:
-    # 10.1 deg, with nominal and mocap_noisy unchanged (5.3 / 7.6 deg, seed 20190521).
+    # 9 rad/s is below the arm's modes (16-19 rad/s). With 6 and 40 N/m the gusts at the end
+    # of a pass still let the push fall to the holder's 0.5 N preload for a moment in one seed
+    # (wind_6mps 20190522; the truth's spring_force_n): held by less friction, the tip slid
+    # 3 cm around the pipe, 11.3 deg off the normal; 9 rad/s and 80 N/m: 10.1 deg, with nominal
+    # and mocap_noisy unchanged (5.3 / 7.6 deg, seed 20190521).
     contact_observer_rad_s: 9.0             # rad/s, its bandwidth (0: off, the paper's law)
     contact_observer_fraction: 1.0          # the normal share in contact
     contact_observer_limit_n: 6.0           # N, mean wind ~2.6 N + 3 sigma of gusts
