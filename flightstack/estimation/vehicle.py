@@ -136,6 +136,7 @@ class VehicleEstimator:
         self._rejected: deque[tuple[float, list[float]]] = deque(
             maxlen=mc.max_consecutive_rejects
         )  # (capture time, position) of the poses gated in a row
+        self._scattered = False  # ... they do not move as one body (see mocap())
         self.sticky = 0  # bits NAN_RESET, IMU_GAP, MOCAP_REJECTED, MOCAP_TOO_LATE (an int)
         self.last_reset_reason = ""
         self._gyro_l = [0.0, 0.0, 0.0]  # newest IMU sample (plain floats)
@@ -246,9 +247,7 @@ class VehicleEstimator:
         # noise as tracked. Then no pose is fused, and the noise adaptation (which follows the
         # garbage up) may not re-open the covariance: with it re-opened, one garbage pose in
         # the gate moved the state by 25 cm, and the velocity with it.
-        scattered = len(self._rejected) >= _SCATTER_MIN_POSES and not _one_motion(
-            self._rejected, mc.reinit_consistency_m
-        )
+        scattered = self._scattered
         if corr.S_diag is not None and self.noise.observe(corr.innovation, corr.S_diag, R_used):
             self.updater.set_noise_scale(self.noise.scale_p, self.noise.scale_a)
             if not scattered and max(self.noise.scale_p, self.noise.scale_a) > 2.0 * old_scale:
@@ -262,8 +261,10 @@ class VehicleEstimator:
             self.consecutive_rejects += 1
             self.sticky |= _MOCAP_REJECTED
             self._rejected.append((t_capture_s, p_l))
+            one_motion = _one_motion(self._rejected, mc.reinit_consistency_m)
+            self._scattered = len(self._rejected) >= _SCATTER_MIN_POSES and not one_motion
             if self.consecutive_rejects >= mc.max_consecutive_rejects:
-                if not scattered and _one_motion(self._rejected, mc.reinit_consistency_m):
+                if not scattered and one_motion:
                     self._reset("lost track: poses gated in a row", nan=False)
                     self._initialise(t_capture_s, p_W_M, q_W_M / qn)
                 else:
@@ -288,6 +289,7 @@ class VehicleEstimator:
         c.last_delay_steps = self.history.head - s
         self.consecutive_rejects = 0
         self._rejected.clear()
+        self._scattered = False
         self.updates_since_init += 1
         if self.updates_since_init >= self.cfg.init.min_updates:
             self.sticky &= ~_NAN_RESET  # converged again after a reset
@@ -333,6 +335,7 @@ class VehicleEstimator:
         self.updates_since_init = 1
         self.consecutive_rejects = 0
         self._rejected.clear()
+        self._scattered = False
         self.t_pose_s = t_capture_s
         self.sticky &= ~(_IMU_GAP | _MOCAP_REJECTED | _MOCAP_TOO_LATE)
 
