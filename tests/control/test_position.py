@@ -103,7 +103,9 @@ def test_inside_the_band_the_normal_component_stops(e_n):
     np.testing.assert_allclose(rate, _paper_projection(e), atol=1e-15)
 
 
-@pytest.mark.parametrize("e_n", [-0.01, 0.0, 0.02, 0.05])
+# Just below zero, not at it: at e_n = 0 the computed z_I . e is +-1e-19 with the rounding of
+# the BLAS at hand, on one side of the edge or the other.
+@pytest.mark.parametrize("e_n", [-0.01, -1e-9, 0.02, 0.05])
 def test_outside_the_band_everything_integrates(e_n):
     e = TANGENT + e_n * Z_I
     np.testing.assert_array_equal(dead_zone_rate(e, R_W_I, True, EPS_I), e)
