@@ -9,6 +9,12 @@ runs slow is still followed. The offset is reset after a large loss (the 8-bit s
 have wrapped) or when the stamp falls more than ``reset_s`` behind the arrival (the sensor is
 not sending at the rate it was asked for).
 
+The stamps of a stream never go back: after a reset on a late sample (stamped at its arrival),
+the next samples can bring a smaller delay, and so an earlier stamp, than the late one had;
+such a stamp is held a hair (``min_step`` of a period) after the previous one, so that the
+estimator does not drop it as out of order, and the stamps rejoin the model within a few
+samples. In lockstep the stamps are one period apart and the hold never acts.
+
 :class:`RemoteClock` applies the same estimator to a sensor that sends its own time stamps
 (the EC instrument): the offset is the smallest ``remote - arrival`` seen, relaxed by the drift
 allowance, reset when the stamps fall ``reset_s`` behind the arrivals or jump backwards.
@@ -29,20 +35,24 @@ class PassiveClock:
         drift: float = 1e-3,
         max_gap: int = 16,
         reset_s: float = 0.005,
+        min_step: float = 1e-3,
     ) -> None:
         if rate_hz <= 0.0:
             raise ValueError(f"PassiveClock needs a positive rate, got {rate_hz}")
         self.period_s = 1.0 / rate_hz
+        self.min_step_s = min_step * self.period_s
         self.drift = drift
         self.max_gap = max_gap
         self.reset_s = reset_s
         self.resets = 0  # offset resets (large loss, or stamps behind the arrivals)
+        self.held = 0  # stamps held after the previous one instead of going back
         self.reset()
 
     def reset(self) -> None:
         self._seq: int | None = None
         self._remote_s = 0.0
         self._offset_s = -math.inf
+        self._last_t_s = -math.inf
 
     def stamp(self, seq: int, arrival_s: float) -> float:
         """Sample time on the host clock of the sample ``seq`` that arrived at ``arrival_s``."""
@@ -65,6 +75,10 @@ class PassiveClock:
             self._offset_s = delay_bound
             self.resets += 1
             t_s = arrival_s
+        if t_s < self._last_t_s + self.min_step_s:
+            self.held += 1
+            t_s = self._last_t_s + self.min_step_s
+        self._last_t_s = t_s
         return t_s
 
 

@@ -246,5 +246,6 @@ class Tk3Link:
         c = {f"parser_{k}": v for k, v in self.parser.counters().items()}
         c.update({f"port_{k}": v for k, v in self.port.counters().items()})
         c["clock_resets"] = self._imu_clock.resets
+        c["clock_stamps_held"] = self._imu_clock.held
         c["unknown_motor_ids"] = self.unknown_motor_ids
         return c

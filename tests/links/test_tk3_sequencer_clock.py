@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -47,6 +48,35 @@ def test_passive_clock_follows_a_slow_sensor_clock_within_drift() -> None:
     for k in range(5000):  # the sensor's clock runs 0.05 % slow
         true_s = k * 1.0005e-3
         assert abs(clock.stamp(k & 0xFF, true_s) - true_s) < 6e-3
+
+
+def test_passive_clock_stamps_never_go_back_after_a_late_sample() -> None:
+    """A late sample resets the offset and is stamped at its arrival; the frames that follow
+    it in a burst carry a smaller delay (their bound is the burst's read minus their sequence
+    distance), so their model stamps fall before the late one's. They are held just after it,
+    and the stamps are back on the model once the burst is through."""
+    period = 2e-3
+    clock = PassiveClock(1.0 / period)
+    delay = 2e-4
+    stamps = [clock.stamp(k, k * period + delay) for k in range(100)]
+    late_arrival = 100 * period + delay + 0.008  # stalled 8 ms: more than reset_s behind
+    stamps.append(clock.stamp(100, late_arrival))
+    assert clock.resets == 1 and stamps[-1] == pytest.approx(late_arrival)
+    read_s = late_arrival + 1e-4  # 101..104 sent meanwhile, read together
+    for k in range(101, 105):
+        stamps.append(clock.stamp(k, read_s - (104 - k) * period))
+    assert all(b > a for a, b in itertools.pairwise(stamps))
+    assert clock.held >= 1
+    for k in range(105, 110):
+        stamps.append(clock.stamp(k, k * period + delay))
+    assert stamps[-1] == pytest.approx(109 * period + delay, abs=1e-4)
+
+
+def test_passive_clock_is_never_held_in_lockstep() -> None:
+    clock = PassiveClock(500.0)
+    for k in range(1000):
+        clock.stamp(k & 0xFF, k * 2e-3)
+    assert clock.held == 0
 
 
 def test_remote_clock_maps_device_stamps() -> None:
