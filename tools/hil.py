@@ -54,6 +54,7 @@ class LinkWatch:
         self.count = dict.fromkeys(self.TOPICS, 0)
         self.latency = {t: [] for t in self.TOPICS}
         self.health: dict[str, ComponentHealth] = {}
+        self.heard = threading.Event()  # a first sample came through the bus
         self.session = open_session([], [endpoint])
         self.subs = [
             self.session.declare_subscriber(f"{namespace}/{t}", self._cb(t)) for t in self.TOPICS
@@ -67,6 +68,7 @@ class LinkWatch:
                 m = decode_any(sample.payload.to_bytes())
             except MessageFormatError:
                 return
+            self.heard.set()
             with self.lock:
                 if self.t0 is not None:
                     self.count[topic] += 1
@@ -203,7 +205,19 @@ def main() -> int:
         stack_proc = subprocess.Popen(
             [sys.executable, "-m", "flightstack.cli", "run", "--config", str(cfg)]
         )
-        time.sleep(3.0)  # connect, identify, streams up
+        # The watcher's session was opened before the daemon listens: Zenoh retries the
+        # connection with a growing period (1 s, 2 s, 4 s, ...), and a daemon that starts
+        # slowly (a fresh clone compiles its modules first) is reached seconds later. Wait
+        # for a first sample through the bus, then give the other links time to come up.
+        deadline = time.monotonic() + 60.0
+        while not watch.heard.wait(0.1):
+            if stack_proc.poll() is not None:
+                print("hil: the daemon exited at start-up", file=sys.stderr)
+                return 1
+            if time.monotonic() > deadline:
+                print("hil: nothing from the daemon on the bus in 60 s", file=sys.stderr)
+                return 1
+        time.sleep(3.0)  # identify, streams up
         if stack_proc.poll() is not None:
             print("hil: the daemon exited at start-up", file=sys.stderr)
             return 1
