@@ -8,7 +8,8 @@ Figures (each call timed on its own, the figures interleaved in rounds; median a
   stale checks, attitude + displaced position laws, allocation, anti-windup, publish
   ``wrench`` and ``motors/cmd``), the figure the executive's budget is about;
 - the pure laws + allocation (``VehicleController.step``) with the arm still (cached arm
-  terms) and with the arm moving (the terms recomputed every cycle: the worst case);
+  terms), with the arm moving (the terms recomputed every cycle: the worst case), and with a
+  saturating demand (the integrals wound up: the prioritised QP every cycle);
 - allocation alone, feasible and saturated (the prioritised box QP), and the model's
   ``allocate`` on the feasible case for comparison;
 - arm step: the ``arm_control`` task's ``step``, and the law alone.
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -49,11 +51,20 @@ from flightstack.tasks.controller import ControllerTask
 TARGET_CONTROL_MEDIAN_US = 80.0
 
 
-def interleaved_samples_us(fns: dict, n: int, chunk: int = 100) -> dict[str, np.ndarray]:
+def _nothing() -> None:
+    pass
+
+
+def interleaved_samples_us(
+    fns: dict, n: int, chunk: int = 100, before_chunk: dict | None = None
+) -> dict[str, np.ndarray]:
     """Cost (us) of each of ``n`` calls of every function, timed call by call, in rounds of
     ``chunk`` calls per function: a change of machine load hits every figure alike, so the
-    ratios to the baseline stay meaningful on a shared machine."""
-    for fn in fns.values():  # warm-up
+    ratios to the baseline stay meaningful on a shared machine. ``before_chunk[name]``, if
+    given, runs untimed before each round of ``name`` (and before its warm-up)."""
+    before_chunk = before_chunk or {}
+    for name, fn in fns.items():  # warm-up
+        before_chunk.get(name, _nothing)()
         for _ in range(200):
             fn()
     out = {name: np.empty(n) for name in fns}
@@ -61,6 +72,7 @@ def interleaved_samples_us(fns: dict, n: int, chunk: int = 100) -> dict[str, np.
     for start in range(0, n, chunk):
         stop = min(start + chunk, n)
         for name, fn in fns.items():
+            before_chunk.get(name, _nothing)()
             buf = out[name]
             for k in range(start, stop):
                 t0 = clock()
@@ -98,16 +110,32 @@ def main() -> None:
     )
     omega, v_R, v_E = np.array([0.01, 0.04, 0.09]), np.array([0.09, 0.01, 0.05]), np.zeros(3)
     ctl = VehicleController(model, params)
+    # The inputs are fixed (no plant closes the loop), so the integrals and the disturbance
+    # observer would wind up until every cycle saturates (the QP path): the controllers are
+    # reset before each round of 100 cycles (untimed, ``restart``), and two references
+    # mirrored about the state (errors of opposite signs) are alternated. The nominal
+    # figures are checked to have stayed feasible.
+    ref_b = replace(ref, R_W_R=rot_from_rpy(np.array([0.04, -0.09, 0.59])), p_W_E=p_E - 0.004)
+    refs, k_ref = (ref, ref_b), [0]
 
     def law_still():
-        ctl.step(0.002, R, omega, v_R, p_E, v_E, q_arm, ref)
+        k_ref[0] ^= 1
+        ctl.step(0.002, R, omega, v_R, p_E, v_E, q_arm, refs[k_ref[0]])
+
+    # 0.5 m of error along x_W on top of a wound-up integral: beyond the propellers' reach
+    ctl_sat = VehicleController(model, params)
+    ctl_sat.position.state.sigma_W[0] = params.position.sigma_max_m_s[0]
+    ref_sat = replace(ref, p_W_E=p_E + np.array([0.5, 0.0, 0.0]))
+
+    def law_saturated():
+        ctl_sat.step(0.002, R, omega, v_R, p_E, v_E, q_arm, ref_sat)
 
     moving = [q_arm + np.array([1e-3 * k, 0.0]) for k in range(2)]
     k_mov = [0]
 
     def law_moving():
         k_mov[0] ^= 1
-        ctl.step(0.002, R, omega, v_R, p_E, v_E, moving[k_mov[0]], ref)
+        ctl.step(0.002, R, omega, v_R, p_E, v_E, moving[k_mov[0]], refs[k_mov[0]])
 
     # The controller task on an in-memory bus, fed once (Latest keeps the newest value).
     bus = InMemoryBus()
@@ -165,12 +193,22 @@ def main() -> None:
     W = priority_weights(model)
     A, b = np.array(model.A), feasible.copy()
 
+    saturated_rounds = {"law": 0, "task": 0}
+
+    def restart(name: str, c: VehicleController):
+        def run() -> None:
+            saturated_rounds[name] += c.saturated
+            c.reset()
+
+        return run
+
     figures = interleaved_samples_us(
         {
             "baseline: numpy 6x6 solve": lambda: np.linalg.solve(A, b),
             "control step (controller task)": task_step,
             "laws + allocation, arm still": law_still,
             "laws + allocation, arm moving": law_moving,
+            "laws + allocation, saturated": law_saturated,
             "allocation, feasible": lambda: ctl.allocator.allocate(feasible),
             "allocation, saturated": lambda: ctl.allocator.allocate(saturated),
             "model.allocate, feasible": lambda: allocate(model, feasible, W),
@@ -178,10 +216,16 @@ def main() -> None:
             "arm law alone": arm_law_step,
         },
         n,
+        before_chunk={
+            "control step (controller task)": restart("task", task.ctl),
+            "laws + allocation, arm still": restart("law", ctl),
+        },
     )
     assert ctl.allocator.allocate(saturated).saturated
     assert not ctl.allocator.allocate(feasible).saturated
     assert task.flags == 0 and arm_task.flags == 0  # the timed paths were the nominal ones
+    assert saturated_rounds == {"law": 0, "task": 0}, saturated_rounds
+    assert not ctl.saturated and not task.ctl.saturated and ctl_sat.saturated
     base = float(np.median(figures["baseline: numpy 6x6 solve"]))
     rows = []
     for name, s in figures.items():
@@ -201,6 +245,9 @@ def main() -> None:
         ),
         "control_law_moving_median_us": round(
             float(np.median(figures["laws + allocation, arm moving"])), 2
+        ),
+        "control_law_saturated_median_us": round(
+            float(np.median(figures["laws + allocation, saturated"])), 2
         ),
         "allocation_feasible_median_us": round(
             float(np.median(figures["allocation, feasible"])), 2

@@ -1,0 +1,223 @@
+"""The vehicle controller of one 500 Hz cycle: attitude + displaced position + allocation.
+
+Pure composition of :mod:`.attitude`, :mod:`.position`, :mod:`.allocator` and the cached arm
+terms; no bus, no clock. The order inside a cycle is fixed:
+
+1. the arm-dependent model terms at the measured ``q_arm`` (cached, see :mod:`.arm_terms`);
+2. ``tau_R`` and ``f_R`` with the current integrals;
+3. allocation with saturation;
+4. the integrals advance, *unwinding only* if this cycle's allocation saturated and
+   conditional integration is configured (so the saturation seen is the one the integral
+   contributed to, not last cycle's).
+
+**Rigid-body feed-forward (an addition to the paper, ``rigid_body_feedforward``).** The paper
+keeps only the diagonal blocks ``M11``, ``M22`` of the inertia matrix, neglecting couplings
+for a "very slow" motion. With O_R at the airframe CoM, the arm puts the robot's CoM ``c`` up
+to ~10 cm away, and the off-diagonal block couples translation and rotation: accelerating at
+0.5 m/s^2 asks ~0.1 N m that the attitude loop would otherwise take from an error of ~1 deg,
+i.e. ~5 mm at the tip. With the option on, the nominal motion's rigid-body terms at the
+measured ``c(q)`` are added as pure feed-forward (nominal rates and accelerations only, so
+the feedback structure, and the displaced-PD stability argument, are unchanged)::
+
+    f_R   += m (domega^n x c + omega^n x (omega^n x c))
+    tau_R += m c x (R^T a^n) + omega^n x M22 omega^n
+
+(rigid body about a point that is not its CoM). Off, the laws are exactly eqs. (3)-(4).
+
+:meth:`VehicleController.inertial` is the safe output when the position is lost but the
+attitude is not (see there); :meth:`VehicleController.open_loop` when even the attitude is
+lost (the IMU): LAAS nhfc's emergency branch, which sets the errors to zero and descends
+at a small acceleration: ``f_R = R_ref^T (g1 + m a_down + K_I sigma)``, ``tau_R = g2(R_ref) +
+K_I int e_R`` with the integrals frozen (they hold the model error they had learnt).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from flightstack.control.params import ControlParams
+from flightstack.model.robot_model import GRAVITY_M_S2, RobotModel
+
+from .allocator import AllocationOut, Allocator
+from .arm_terms import ArmTerms, ArmTermsCache
+from .attitude import AttitudeLaw
+from .position import PositionLaw
+from .small import cross3
+
+_Z = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True, eq=False)
+class VehicleRef:
+    """The reference sample the laws use (arrays from the ``ref`` topic)."""
+
+    R_W_R: np.ndarray  # (3, 3) nominal attitude
+    v_W_R: np.ndarray  # (3,) m/s
+    a_W_R: np.ndarray  # (3,) m/s^2
+    omega_R: np.ndarray  # (3,) rad/s, nominal body frame
+    domega_R: np.ndarray  # (3,) rad/s^2, nominal body frame
+    p_W_E: np.ndarray  # (3,) desired end-effector position
+    R_W_I: np.ndarray  # (3, 3) interaction frame (z_I into the surface)
+    in_contact: bool
+    q_arm: np.ndarray  # (2,) nominal joints (for the end-effector variant's v_E^d)
+    dq_arm: np.ndarray  # (2,)
+    airborne: float = 0.0  # 0..1, weight of the observer's free-flight feed-forward
+
+
+@dataclass(frozen=True, eq=False)
+class ControlOut:
+    wrench: np.ndarray  # (6,) demanded [f_R; tau_R]
+    alloc: AllocationOut
+
+
+class VehicleController:
+    def __init__(self, model: RobotModel, params: ControlParams):
+        self.model = model
+        self.params = params
+        self.mass_kg = model.total_mass_kg
+        self.g1_W = self.mass_kg * GRAVITY_M_S2 * _Z
+        self.attitude = AttitudeLaw(params.attitude)
+        self.position = PositionLaw(params.position, self.mass_kg, self.g1_W)
+        self.allocator = Allocator(model)
+        self.arm = ArmTermsCache(model)
+        self._ref_arm = ArmTermsCache(model)  # nominal configuration (end-effector variant)
+        self.saturated = False
+
+    def reset(self) -> None:
+        self.attitude.state.reset()
+        self.position.state.reset()
+        self.position.contact_s = 0.0
+        self.position.obs_z = None
+        self.saturated = False
+
+    def step(
+        self,
+        dt_s: float,
+        R_W_R: np.ndarray,
+        omega_R: np.ndarray,
+        v_W_R: np.ndarray,
+        p_W_E: np.ndarray,
+        v_W_E: np.ndarray,
+        q_arm: np.ndarray,
+        ref: VehicleRef,
+    ) -> ControlOut:
+        """One closed-loop cycle (see the module for the order)."""
+        terms = self.arm.get(q_arm)
+        tau_R = self.attitude.torque(
+            R_W_R, omega_R, ref.R_W_R, ref.omega_R, ref.domega_R, terms.g2_R(R_W_R), terms.M22_R
+        )
+        v_W_E_des = self.nominal_ee_velocity(ref) if self.position.use_ee_derivative else None
+        z_W_I = ref.R_W_I[:, 2] if ref.in_contact else None
+        f_R = self.position.force(
+            R_W_R,
+            ref.p_W_E,
+            p_W_E,
+            ref.v_W_R,
+            v_W_R,
+            ref.a_W_R,
+            v_W_E_des,
+            v_W_E,
+            z_W_I,
+            ref.airborne,
+        )
+        if z_W_I is not None and self.position.p.observer_rad_s > 0.0:
+            # the observer's contact force acts at the tip: cancel its moment about O_R too
+            tau_R = tau_R - cross3(terms.p_R_E, R_W_R.T @ self.position.obs_ff_tip_W)
+        if self.params.rigid_body_feedforward:
+            f_R, tau_R = self._add_rigid_body_ff(f_R, tau_R, R_W_R, ref, terms)
+        wrench = np.concatenate((f_R, tau_R))
+        out = self.allocator.allocate(wrench)
+        self.saturated = out.saturated
+        unwind = out.saturated and self.params.conditional_integration
+        self.attitude.integrate(dt_s, unwind)
+        self.position.integrate(dt_s, ref.R_W_I, ref.in_contact, unwind)
+        if self.position.p.observer_rad_s > 0.0:
+            self.position.observe(dt_s, v_W_R, R_W_R @ out.achieved[:3])
+        return ControlOut(wrench, out)
+
+    def _add_rigid_body_ff(self, f_R, tau_R, R_W_R, ref: VehicleRef, terms: ArmTerms):
+        E = R_W_R.T @ ref.R_W_R  # nominal body rates seen from the current body
+        w, dw, c = E @ ref.omega_R, E @ ref.domega_R, terms.com_R_m
+        m = self.mass_kg
+        f_R = f_R + m * (cross3(dw, c) + cross3(w, cross3(w, c)))
+        tau_R = tau_R + m * cross3(c, R_W_R.T @ ref.a_W_R) + cross3(w, terms.M22_R @ w)
+        return f_R, tau_R
+
+    def open_loop(self, R_W_ref: np.ndarray, q_arm: np.ndarray) -> ControlOut:
+        """Emergency output without a state estimate (see the module); integrals frozen."""
+        self.position.obs_z = None  # the observer restarts with the closed loop
+        terms = self.arm.get(q_arm)
+        a_down = -self.params.emergency_descent_m_s2 * _Z
+        i_force_W = self.position.p.ki_n_per_m_s * self.position.state.sigma_W
+        i_torque_R = self.attitude.p.ki_nm_per_rad_s * self.attitude.state.int_e_R
+        f_W = self.g1_W + self.mass_kg * a_down + i_force_W
+        tau_R = terms.g2_R(R_W_ref) + i_torque_R
+        wrench = np.concatenate((R_W_ref.T @ f_W, tau_R))
+        out = self.allocator.allocate(wrench)
+        self.saturated = out.saturated
+        return ControlOut(wrench, out)
+
+    def inertial(
+        self,
+        R_W_R: np.ndarray,
+        omega_R: np.ndarray,
+        v_W_R: np.ndarray | None,
+        ref: VehicleRef,
+        q_arm: np.ndarray,
+        sink_m_s: float,
+    ) -> ControlOut:
+        """The safe output when the position estimate is lost but the attitude is not (MoCap
+        lost: the UKF's inertial prediction keeps the attitude good for minutes, the velocity
+        for seconds, while the position drifts).
+
+        The attitude law tracks the reference attitude in closed loop. With a velocity
+        estimate (``v_W_R``), the force tracks the reference's velocity and acceleration with
+        the position law's derivative gain, never climbing and sinking at ``sink_m_s`` at
+        least: the mission's retreat and landing are flown as velocity profiles, and the
+        vehicle does come down. Without one (``None``: too uncertain), the force is LAAS's
+        emergency descent (:meth:`open_loop`), but at a closed-loop attitude, so the vehicle
+        cannot tip over. Integrals frozen in both."""
+        self.position.obs_z = None  # the observer restarts with the closed loop
+        terms = self.arm.get(q_arm)
+        tau_R = self.attitude.torque(
+            R_W_R, omega_R, ref.R_W_R, ref.omega_R, ref.domega_R, terms.g2_R(R_W_R), terms.M22_R
+        )
+        f_W = self.g1_W + self.position.p.ki_n_per_m_s * self.position.state.sigma_W
+        if v_W_R is None:
+            f_W = f_W - self.mass_kg * self.params.emergency_descent_m_s2 * _Z
+        else:
+            v_des, a_des = ref.v_W_R.copy(), ref.a_W_R.copy()
+            if v_des[2] > -sink_m_s:  # never climb: sink at sink_m_s at least
+                v_des[2], a_des[2] = -sink_m_s, 0.0
+            f_W = f_W + self.mass_kg * a_des + self.position.p.kd_n_s_per_m * (v_des - v_W_R)
+        wrench = np.concatenate((R_W_R.T @ f_W, tau_R))
+        out = self.allocator.allocate(wrench)
+        self.saturated = out.saturated
+        return ControlOut(wrench, out)
+
+    def nominal_ee_velocity(self, ref: VehicleRef) -> np.ndarray:
+        """``v_E^d`` (W) of the nominal motion through the rigid kinematics.
+
+        The planner's desired end-effector trajectory is the forward kinematics of its
+        nominal DoFs, so its velocity is ``v_R^n + R^n (omega^n x p_R_E(q^n) + J_A dq^n)``.
+        """
+        t = self._ref_arm.get(ref.q_arm)
+        v_rel_R = cross3(ref.omega_R, t.p_R_E) + t.J_A_R[:3] @ ref.dq_arm
+        return ref.v_W_R + ref.R_W_R @ v_rel_R
+
+
+def kinematic_ee(
+    terms: ArmTerms,
+    p_W_R: np.ndarray,
+    R_W_R: np.ndarray,
+    v_W_R: np.ndarray,
+    omega_R: np.ndarray,
+    dq_arm: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(p_W_E, v_W_E)`` of the rigid arm: the fallback when the end-effector estimate is
+    stale (it misses the elastic deflection that the end-effector MoCap would show)."""
+    p = p_W_R + R_W_R @ terms.p_R_E
+    v = v_W_R + R_W_R @ (cross3(omega_R, terms.p_R_E) + terms.J_A_R[:3] @ dq_arm)
+    return p, v
