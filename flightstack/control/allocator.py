@@ -39,7 +39,9 @@ class Allocator:
 
     def allocate(self, wrench: np.ndarray) -> AllocationOut:
         u = self.A_inv @ wrench
-        if u.min() >= self.lo and u.max() <= self.hi:
+        ul = u.tolist()  # min, max and the NaN check on floats: ~3 us less than numpy's
+        s = sum(ul)
+        if min(ul) >= self.lo and max(ul) <= self.hi and s == s:
             return AllocationOut(np.sqrt(u), wrench, False, 0)
         res = allocate(self.model, wrench, self.weights)
         n = int(

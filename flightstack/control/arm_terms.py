@@ -35,6 +35,21 @@ class ArmTerms:
     R_R_E: np.ndarray  # (3, 3)
     J_A_R: np.ndarray  # (6, 2) [v_E; omega_E] relative to R, in R, per joint rate
 
+    def __post_init__(self) -> None:
+        # the same terms as Python floats, for the 500 Hz laws' float arithmetic
+        f = object.__setattr__
+        f(self, "q_f", tuple(self.q_arm.tolist()))
+        f(self, "com_f", tuple(self.com_R_m.tolist()))
+        f(self, "mgc_f", tuple(self.mgc_R.tolist()))
+        f(self, "M22_f", tuple(tuple(r) for r in self.M22_R.tolist()))
+        f(self, "p_R_E_f", tuple(self.p_R_E.tolist()))
+        f(self, "J_v_f", tuple(tuple(r) for r in self.J_A_R[:3].tolist()))  # (3, 2)
+
+    def g2_f(self, z) -> tuple[float, float, float]:
+        """:meth:`g2_R` on floats, ``z`` the last row of ``R_W_R`` (z_W seen from the body)."""
+        c = self.mgc_f
+        return (c[1] * z[2] - c[2] * z[1], c[2] * z[0] - c[0] * z[2], c[0] * z[1] - c[1] * z[0])
+
     def g2_R(self, R_W_R: np.ndarray) -> np.ndarray:
         """Gravity-compensation torque (N m, in R) at attitude ``R_W_R``."""
         c, z = self.mgc_R, R_W_R[2]  # z_W seen from the body: the last row of R_W_R
@@ -132,7 +147,9 @@ class ArmTermsCache:
 
     def get(self, q_arm: np.ndarray) -> ArmTerms:
         t = self.terms
-        if abs(q_arm[0] - t.q_arm[0]) > Q_TOL_RAD or abs(q_arm[1] - t.q_arm[1]) > Q_TOL_RAD:
+        q0, q1 = q_arm.tolist() if isinstance(q_arm, np.ndarray) else q_arm
+        t0, t1 = t.q_f
+        if abs(q0 - t0) > Q_TOL_RAD or abs(q1 - t1) > Q_TOL_RAD:
             self.terms = t = arm_terms(self.model, q_arm)
             self.recomputed += 1
         return t

@@ -43,7 +43,7 @@ from .arm_terms import ArmTerms, ArmTermsCache
 from .attitude import AttitudeLaw
 from .params import ControlParams
 from .position import PositionLaw
-from .small import cross3
+from .small import cross, cross3, mat_t_mat, mat_t_vec, mat_vec
 
 _Z = np.array([0.0, 0.0, 1.0])
 
@@ -102,46 +102,70 @@ class VehicleController:
         q_arm: np.ndarray,
         ref: VehicleRef,
     ) -> ControlOut:
-        """One closed-loop cycle (see the module for the order)."""
+        """One closed-loop cycle (see the module for the order).
+
+        The arithmetic is on Python floats (see :mod:`.small`): the arrays are read once
+        into tuples, and only the wrench becomes an array again, for the allocation."""
         terms = self.arm.get(q_arm)
-        tau_R = self.attitude.torque(
-            R_W_R, omega_R, ref.R_W_R, ref.omega_R, ref.domega_R, terms.g2_R(R_W_R), terms.M22_R
+        pos = self.position
+        R = R_W_R.tolist()
+        E = mat_t_mat(R, ref.R_W_R.tolist())  # R_R_ref: reference attitude seen from the body
+        w_ref, dw_ref = mat_vec(E, ref.omega_R.tolist()), mat_vec(E, ref.domega_R.tolist())
+        tau_R = self.attitude.torque_f(
+            E, omega_R.tolist(), w_ref, dw_ref, terms.g2_f(R[2]), terms.M22_f
         )
-        v_W_E_des = self.nominal_ee_velocity(ref) if self.position.use_ee_derivative else None
-        z_W_I = ref.R_W_I[:, 2] if ref.in_contact else None
-        f_R = self.position.force(
-            R_W_R,
-            ref.p_W_E,
-            p_W_E,
-            ref.v_W_R,
-            v_W_R,
-            ref.a_W_R,
-            v_W_E_des,
-            v_W_E,
+        if pos.use_ee_derivative:
+            v_E_des, v_E = self.nominal_ee_velocity(ref).tolist(), v_W_E.tolist()
+        else:
+            v_E_des = v_E = None
+        z_W_I = ref.R_W_I[:, 2].tolist() if ref.in_contact else None
+        v_R = v_W_R.tolist()
+        a_ref = ref.a_W_R.tolist()
+        f_R = pos.force_f(
+            R,
+            ref.p_W_E.tolist(),
+            p_W_E.tolist(),
+            ref.v_W_R.tolist(),
+            v_R,
+            a_ref,
+            v_E_des,
+            v_E,
             z_W_I,
             ref.airborne,
         )
-        if z_W_I is not None and self.position.p.observer_rad_s > 0.0:
+        if z_W_I is not None and pos.p.observer_rad_s > 0.0:
             # the observer's contact force acts at the tip: cancel its moment about O_R too
-            tau_R = tau_R - cross3(terms.p_R_E, R_W_R.T @ self.position.obs_ff_tip_W)
+            c = cross(terms.p_R_E_f, mat_t_vec(R, pos._ff_tip))
+            tau_R = (tau_R[0] - c[0], tau_R[1] - c[1], tau_R[2] - c[2])
         if self.params.rigid_body_feedforward:
-            f_R, tau_R = self._add_rigid_body_ff(f_R, tau_R, R_W_R, ref, terms)
-        wrench = np.concatenate((f_R, tau_R))
+            f_R, tau_R = self._add_rigid_body_ff(f_R, tau_R, R, w_ref, dw_ref, a_ref, terms)
+        wrench = np.array(f_R + tau_R)
         out = self.allocator.allocate(wrench)
         self.saturated = out.saturated
         unwind = out.saturated and self.params.conditional_integration
         self.attitude.integrate(dt_s, unwind)
-        self.position.integrate(dt_s, ref.R_W_I, ref.in_contact, unwind)
-        if self.position.p.observer_rad_s > 0.0:
-            self.position.observe(dt_s, v_W_R, R_W_R @ out.achieved[:3])
+        pos.integrate_f(dt_s, z_W_I, unwind)
+        if pos.p.observer_rad_s > 0.0:
+            pos.observe_f(dt_s, v_R, mat_vec(R, out.achieved[:3].tolist()))
         return ControlOut(wrench, out)
 
-    def _add_rigid_body_ff(self, f_R, tau_R, R_W_R, ref: VehicleRef, terms: ArmTerms):
-        E = R_W_R.T @ ref.R_W_R  # nominal body rates seen from the current body
-        w, dw, c = E @ ref.omega_R, E @ ref.domega_R, terms.com_R_m
-        m = self.mass_kg
-        f_R = f_R + m * (cross3(dw, c) + cross3(w, cross3(w, c)))
-        tau_R = tau_R + m * cross3(c, R_W_R.T @ ref.a_W_R) + cross3(w, terms.M22_R @ w)
+    def _add_rigid_body_ff(self, f_R, tau_R, R, w, dw, a_ref, terms: ArmTerms):
+        """The nominal rigid-body terms (see the module) on floats; ``w``, ``dw`` the nominal
+        body rates seen from the current body (``R_W_R^T R_W_ref omega^n``)."""
+        c, m = terms.com_f, self.mass_kg
+        wc = cross(w, c)
+        x, y = cross(dw, c), cross(w, wc)
+        f_R = (
+            f_R[0] + m * (x[0] + y[0]),
+            f_R[1] + m * (x[1] + y[1]),
+            f_R[2] + m * (x[2] + y[2]),
+        )
+        x, y = cross(c, mat_t_vec(R, a_ref)), cross(w, mat_vec(terms.M22_f, w))
+        tau_R = (
+            tau_R[0] + m * x[0] + y[0],
+            tau_R[1] + m * x[1] + y[1],
+            tau_R[2] + m * x[2] + y[2],
+        )
         return f_R, tau_R
 
     def open_loop(self, R_W_ref: np.ndarray, q_arm: np.ndarray) -> ControlOut:

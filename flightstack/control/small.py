@@ -36,3 +36,52 @@ def clamp(x: np.ndarray, bound: np.ndarray) -> np.ndarray:
     """``x`` clamped to ``[-bound, bound]`` per component (``np.clip`` costs ~4 us of Python
     dispatch on 3-vectors, two ufuncs well under 1 us)."""
     return np.minimum(np.maximum(x, -bound), bound)
+
+
+# ---- plain-float 3-vectors and 3x3 matrices -------------------------------------------------
+# The 500 Hz laws compute on Python floats: on 3-vectors each numpy call costs ~1 us of
+# dispatch, more than its arithmetic. A vector is a tuple ``(x, y, z)``, a matrix a tuple of
+# three row tuples (what ``ndarray.tolist()`` gives, as tuples or lists). Element-wise
+# operations round exactly as numpy's; products and dot products may differ from numpy's in
+# the last bit (summation order).
+
+
+def mat_vec(M, v) -> tuple[float, float, float]:
+    """``M v``."""
+    (a, b, c), (d, e, f), (g, h, i) = M
+    x, y, z = v
+    return (a * x + b * y + c * z, d * x + e * y + f * z, g * x + h * y + i * z)
+
+
+def mat_t_vec(M, v) -> tuple[float, float, float]:
+    """``M^T v``."""
+    (a, b, c), (d, e, f), (g, h, i) = M
+    x, y, z = v
+    return (a * x + d * y + g * z, b * x + e * y + h * z, c * x + f * y + i * z)
+
+
+def mat_t_mat(A, B) -> tuple[tuple[float, float, float], ...]:
+    """``A^T B``."""
+    (a0, a1, a2), (a3, a4, a5), (a6, a7, a8) = A
+    (b0, b1, b2), (b3, b4, b5), (b6, b7, b8) = B
+    return (
+        (a0 * b0 + a3 * b3 + a6 * b6, a0 * b1 + a3 * b4 + a6 * b7, a0 * b2 + a3 * b5 + a6 * b8),
+        (a1 * b0 + a4 * b3 + a7 * b6, a1 * b1 + a4 * b4 + a7 * b7, a1 * b2 + a4 * b5 + a7 * b8),
+        (a2 * b0 + a5 * b3 + a8 * b6, a2 * b1 + a5 * b4 + a8 * b7, a2 * b2 + a5 * b5 + a8 * b8),
+    )
+
+
+def cross(a, b) -> tuple[float, float, float]:
+    """``a x b`` on float 3-tuples."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
+
+
+def clamp3(x, bound) -> tuple[float, float, float]:
+    """:func:`clamp` on float 3-tuples (the same max-then-min, so the same NaN behaviour)."""
+    return (
+        min(max(x[0], -bound[0]), bound[0]),
+        min(max(x[1], -bound[1]), bound[1]),
+        min(max(x[2], -bound[2]), bound[2]),
+    )

@@ -106,7 +106,8 @@ def test_inside_the_band_the_normal_component_stops(e_n):
 @pytest.mark.parametrize("e_n", [-0.01, 0.0, 0.02, 0.05])
 def test_outside_the_band_everything_integrates(e_n):
     e = TANGENT + e_n * Z_I
-    np.testing.assert_array_equal(dead_zone_rate(e, R_W_I, True, EPS_I), e)
+    # to rounding: at e_n = 0 the computed e_n is ~1e-20 either side of the edge
+    np.testing.assert_allclose(dead_zone_rate(e, R_W_I, True, EPS_I), e, rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize(("e_n", "stops"), [(-0.0199, True), (0.0, True), (-0.02, False)])
