@@ -52,7 +52,6 @@ from ..control.small import rot_from_quat
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ArmState, EePose, Event, MotorCmd, Reference, State, Wrench
 from ..estimation.health import Flag
-from ..model.arm import joint_pos_from_motor, joint_vel_from_motor
 from ..model.robot_model import RobotModel
 
 STATE_STALE, REF_STALE, EE_STALE, ARM_STALE = 1, 2, 4, 8
@@ -85,6 +84,7 @@ class ControllerTask(Task):
         self.params = control_params(cfg)
         self.ctl = VehicleController(model, self.params)
         self.spin = np.array(model.spin, dtype=float)
+        self._J_AM = model.J_AM.tolist()  # v_arm = J_AM v_motor (model.arm)
         self.period_s = 1.0 / timing.rate_hz
         self.flags = STATE_STALE | REF_STALE | EE_STALE | ARM_STALE
         self._t_last: float | None = None
@@ -161,9 +161,12 @@ class ControllerTask(Task):
             src = ref if ref is not None else self._last_ref
             q_arm = src.q_arm if src is not None else self._hold_q_arm
             dq_arm = src.dq_arm if src is not None else np.zeros(2)
-        else:
-            q_arm = joint_pos_from_motor(self.model, arm.q_motor)
-            dq_arm = joint_vel_from_motor(self.model, arm.v_motor)
+        else:  # joint_pos_from_motor, joint_vel_from_motor on floats (2x2)
+            (a, b), (c, d) = self._J_AM
+            x, y = arm.q_motor.tolist()
+            q_arm = np.array((a * x + b * y, c * x + d * y))
+            x, y = arm.v_motor.tolist()
+            dq_arm = np.array((a * x + b * y, c * x + d * y))
 
         if flags & STATE_STALE:
             if not self._had_state:
@@ -284,6 +287,8 @@ class ControllerTask(Task):
 
     def _report(self, t_s: float, flags: int) -> None:
         changed = flags ^ self.flags
+        if not changed:
+            return
         self.flags = flags
         for bit, what in _FLAG_TEXT.items():
             if changed & bit:
