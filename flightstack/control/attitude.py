@@ -1,4 +1,4 @@
-"""Attitude PID on SO(3), the paper's eq. (3) (pure numpy, no I/O).
+"""Attitude PID on SO(3), the paper's eq. (3) (pure: no I/O; Python floats per cycle).
 
     tau_R = g2(q) + M22 domega_R^n + K_R^D de_R + K_R^P e_R + K_R^I int e_R
 

@@ -1,4 +1,4 @@
-"""Integral actions of the laws: bounded integration and the paper's dead zone (pure numpy).
+"""Integral actions of the laws: bounded integration and the paper's dead zone (pure, floats).
 
 Dead zone (paper, after eq. 4)::
 

@@ -1,4 +1,4 @@
-"""Displaced position PID, the paper's eq. (4) (pure numpy, no I/O).
+"""Displaced position PID, the paper's eq. (4) (pure: no I/O; Python floats per cycle).
 
     f_R = R_W_R^T (g1 + M11 dv_R^n + K_P^D de + K_P^P e_E + K_P^I sigma(e_E))
 

@@ -1,4 +1,4 @@
-"""Single-item rotation helpers for the 500 Hz laws (pure numpy + math).
+"""Single-item rotation and 3-vector helpers for the 500 Hz laws (numpy, and plain floats).
 
 :mod:`flightstack.model.so3` is written for stacks of items (the UKF maps sigma points in one
 call); on one quaternion its generality costs ~15 us per call, more than the whole law should.
