@@ -20,7 +20,7 @@ from . import layout as L
 from .process import ImuProcess
 from .sigma import NotPositiveDefinite, SigmaPoints
 
-_dot, _sub, _mul = np.dot, np.subtract, np.multiply  # called with positional outputs
+_dot = np.dot  # called with positional outputs
 
 
 class ErrorStateUkf:
@@ -35,17 +35,23 @@ class ErrorStateUkf:
         self.P = np.eye(n)
         self.F = np.eye(n)  # transition of the last prediction (if asked for)
         m = sigma.n_sigma
-        # deviations of the propagated points (as columns), weighted
         self._X_T = process.X_T
-        self._Y_T = np.zeros((n, m))
-        self._Yw_T = np.zeros((n, m))
-        self._mean = np.zeros(n)
-        self._Wc = np.array(sigma.Wc)
-        self._D = np.zeros((n, n))
-        self._inv_2gamma = 0.5 / sigma.gamma
-        self._mean_col = self._mean[:, None]
-        self._X_plus, self._X_minus = self._X_T[:, 1 : n + 1], self._X_T[:, n + 1 :]
-        self._Y_T_T = self._Y_T.T
+        # One product X C gives, for the propagated errors X (columns), the weighted
+        # deviations X G (G = (I - Wm 1^T) diag(Wc) (I - Wm 1^T)^T, so that X G X^T is the
+        # unscented covariance), the differences of the +/- points over 2 gamma (for the
+        # regressed transition) and the weighted mean X Wm.
+        Wm, Wc = np.array(sigma.Wm), np.array(sigma.Wc)
+        Cm = np.eye(m) - Wm[:, None]
+        D = np.zeros((m, n))
+        D[1 : n + 1] = np.eye(n) / (2.0 * sigma.gamma)
+        D[n + 1 :] = -np.eye(n) / (2.0 * sigma.gamma)
+        self._C = np.hstack([Cm * Wc @ Cm.T, D, Wm[:, None]])
+        self._C.flags.writeable = False
+        self._XC = np.empty((n, m + n + 1))
+        self._XG = self._XC[:, :m]
+        self._D_T = self._XC[:, m : m + n]
+        self._mean = self._XC[:, m + n]
+        self._X_T_T = self._X_T.T
 
     def set_state(self, x: np.ndarray, P: np.ndarray) -> None:
         self.x[:] = x
@@ -56,35 +62,29 @@ class ErrorStateUkf:
     ) -> None:
         """One step over ``dt_s`` with the (step-averaged) IMU sample (arrays, or three plain
         floats each); raises :class:`~.sigma.NotPositiveDefinite` if ``P`` broke down."""
-        sigma = self.sigma
-        chi = sigma.generate(self.P)
+        chi = self.sigma.generate(self.P)
         X = self.process.propagate_T(self.x, chi, gyro_R, acc_R, dt_s)
         # unscented transform of the errors (the bias rows pass through unchanged)
-        mean, Y = self._mean, self._Y_T
-        _dot(X, sigma.Wm, mean)
-        _sub(X, self._mean_col, Y)
-        _mul(Y, self._Wc, self._Yw_T)
-        _dot(self._Yw_T, self._Y_T_T, self.P)
+        _dot(X, self._C, self._XC)
+        _dot(self._XG, self._X_T_T, self.P)
         if transition:
             self._regress_transition()
         self.process.add_noise(self.P, dt_s)
-        self._fold_mean(mean)
+        self._fold_mean(self._mean)
 
     def _regress_transition(self) -> None:
-        """``F = D^T L^-1 / (2 gamma)``, D's rows the differences of the +/- sigma points.
+        """``F = D^T L^-1``, D's rows the differences of the +/- sigma points over
+        ``2 gamma`` (from the product in :meth:`predict`).
 
         This is ``P_{k+1,k} P_k^-1`` for the symmetric sigma set (chi = +/- gamma L e_k).
         """
-        D_T = self._D
-        _sub(self._X_plus, self._X_minus, D_T)
-        _mul(D_T, self._inv_2gamma, D_T)
         # F = D^T L^-1 through the triangular inverse (dtrtri, 4 µs). Not a triangular solve:
         # OpenBLAS runs dtrtrs/dtrsm on its worker threads even at 15x15, and a hand-off to a
         # thread that is not scheduled costs milliseconds on a loaded two-core computer.
         L_inv, info = lapack.dtrtri(self.sigma.L, lower=1)
         if info != 0:
             raise NotPositiveDefinite(f"singular Cholesky factor (dtrtri {info})")
-        _dot(D_T, L_inv, self.F)
+        _dot(self._D_T, L_inv, self.F)
 
     def _fold_mean(self, dx: np.ndarray) -> None:
         """Reset: nominal state ``[+]`` the mean error (which is then zero)."""
