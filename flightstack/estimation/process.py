@@ -18,21 +18,27 @@ Process noise is added after the transform, from the continuous densities: white
 on the attitude, white accelerometer noise on the velocity (and its integral on the
 position), random walks on the biases. No allocation per call.
 
-Layout and cost. numpy costs about a microsecond per call on arrays this small, whatever
-their size, and more when the innermost loop is short (a quaternion's 4 components): so the
-propagated points are held as columns (components x points: the sigma points come in as
-rows and the first product transposes them for free), every kernel runs along rows of 31 or
-62 points, and the work is grouped into as few calls as the formulas allow (the work arrays
-are made once, with every view of them, and shared where one is used up before the next):
+Layout and cost. numpy costs about a microsecond per call on arrays this small, more when
+it broadcasts or when the innermost loop is short (a quaternion's 4 components), and its
+transcendental functions cost per element: so the propagated points are held as columns
+(components x points), every kernel runs along rows of 31 or 62 points without
+broadcasting, the sines and cosines run once per point, and the work is grouped into as few
+calls as the formulas allow (the work arrays are made once, with every view of them):
 
-* everything linear in the error: one product ``W chi`` gives the attitude errors, the
-  rotation increments, the specific forces and the linear part of the position and
-  velocity errors;
-* the two rotations of the specific force are trilinear maps of ``(q q^T, f)``, so each is one
-  outer product and one matrix product with a constant tensor (the ``f +`` of the trapezoid
-  folds into the first through ``|dq| = 1``, the nominal rotation and the ``dt`` factors
-  into the second);
-* the attitude triple product is one bilinear map of ``(exp(dtheta), dq)``.
+* everything linear in the error, with its offsets, is one product ``[W | c] [chi | 1]^T``:
+  the attitude errors, the rotation increments, the specific forces (repeated as the
+  rotations need them) and the linear part of the position and velocity errors;
+* the 62 quaternions are copied by one product into the rows of a work array ``Z`` ordered
+  so that the 10 distinct products ``q_i q_j`` of every quaternion (for the rotations) and
+  the 16 products ``e_a dq_b`` of each point's pair (for the attitude) are each one
+  elementwise product of two row windows of ``Z``;
+* the two rotations of the specific force are then one product with a constant tensor (both
+  rotation matrices, the ``f +`` of the trapezoid folded into the second through
+  ``|dq| = 1``), two elementwise products and a summing product, and the nominal rotation
+  with the ``dt`` factors and the linear part one last product;
+* the attitude triple product is one bilinear map of ``(exp(dtheta), dq)`` whose rows are
+  ``(w/2, w/2, w/2, x, y, z)``: the logarithm then needs no broadcasting, and the halved
+  scalar part gives ``2 atan2(|u|, w) / |u|`` without a multiplication by 2.
 
 The result is the same as the point-by-point formulas above to rounding (tested against
 filterpy's unscented transform of the same points).
@@ -55,38 +61,68 @@ _G_Z = -GRAVITY_M_S2
 _EPS_NORM = 1e-12  # as quat_batch: below this a vector part is treated as zero
 
 
-def _conj_left_hamilton_T() -> np.ndarray:
-    """``T`` (4, 64): ``(c @ T).reshape(4, 16)`` is the map ``outer(p, q).ravel() -> c * (p * q)``
-    (as a matrix acting on columns of stacked outer products)."""
-    T = np.empty((4, 4, 16))
+# Rows of the quaternion work array Z (19 rows x 62 columns: the attitude errors exp(dtheta),
+# then the rotation increments dq): which component each row holds. The order is chosen so
+# that every product the model needs is one elementwise product of two row windows of Z, with
+# no broadcasting: rows 3:13 times rows 6:16 are the 10 distinct q_i q_j (for the rotations),
+# the e-half of rows 0:16 times the dq-half of rows 3:19 the 16 e_a dq_b (for the attitude),
+# rows 0:3 are x, y, z (for the norms) and the w rows form one block (one cosine call).
+_Z_ROWS = "xyzwwwwxyzxyzyzxxyz"
+_NZ = len(_Z_ROWS)
+_COMP = {"w": 0, "x": 1, "y": 2, "z": 3}
+_PAIR_A, _PAIR_B = slice(3, 13), slice(6, 16)
+_CROSS_E, _CROSS_D = slice(0, 16), slice(3, 19)
+
+
+def _rotation_pairs(add_identity: bool) -> np.ndarray:
+    """(9, 10): ``R(q).ravel()`` from the 10 products ``Z[3:13] * Z[6:16]`` of a unit ``q``;
+    with ``add_identity``, ``(I + R(q)).ravel()`` (``I = |q|^2 I``)."""
+    C = np.zeros((9, 10))
+    for p in range(10):
+        i, j = _COMP[_Z_ROWS[_PAIR_A.start + p]], _COMP[_Z_ROWS[_PAIR_B.start + p]]
+        C[:, p] = ROTATION[4 * i + j] + (ROTATION[4 * j + i] if i != j else 0.0)
+        if add_identity and i == j:
+            C[:, p] += np.eye(3).ravel()
+    return C
+
+
+def _conj_cross_tensor() -> np.ndarray:
+    """``T`` (4, 96): ``(c @ T).reshape(6, 16) @ (e-half Z[0:16] * dq-half Z[3:19])`` is
+    ``c * (e * dq)`` for a quaternion ``c``, as the rows ``(w/2, w/2, w/2, x, y, z)`` (the
+    halved, repeated scalar part serves the logarithm without broadcasting)."""
+    T = np.zeros((4, 6, 16))
+    pairs = [
+        4 * _COMP[_Z_ROWS[_CROSS_E.start + i]] + _COMP[_Z_ROWS[_CROSS_D.start + i]]
+        for i in range(16)
+    ]
     for a in range(4):
         e = np.zeros(4)
         e[a] = 1.0
-        T[a] = (HAMILTON @ left_matrix(e, np.empty((4, 4))).T).T
-    return T.reshape(4, 64)
-
-
-def _rotate_tensor(add_identity: bool) -> np.ndarray:
-    """``T`` (3, 48) with ``R(q) f = T @ (outer(q, q).ravel() x f)`` (index ``3 k + c`` for
-    the outer product's ``k`` and the vector's ``c``), for a unit ``q``; with
-    ``add_identity``, ``f + R(q) f`` (``f = |q|^2 f``)."""
-    T = np.zeros((3, 16, 3))
-    for r in range(3):
-        for c in range(3):
-            T[r, :, c] = ROTATION[:, 3 * r + c]
-            if add_identity and r == c:
-                T[r, [0, 5, 10, 15], c] += 1.0
-    return T.reshape(3, 48)
+        H = (HAMILTON @ left_matrix(e, np.empty((4, 4))).T).T  # (4 out, 16 pairs 4a+b)
+        T[a, 0:3] = 0.5 * H[0, pairs]
+        T[a, 3:6] = H[1:4][:, pairs]
+    return T.reshape(4, 96)
 
 
 # numpy's functions, bound once and called with positional outputs (the cheapest calls)
 _add, _sub, _mul, _div, _max = np.add, np.subtract, np.multiply, np.divide, np.maximum
 _sqrt, _cos, _sin, _atan2, _dot = np.sqrt, np.cos, np.sin, np.arctan2, np.dot
 
-_CONJ_LEFT_HAMILTON_T = _conj_left_hamilton_T()
-_ROTATE = _rotate_tensor(False)
-_ROTATE_PLUS_I = _rotate_tensor(True)
-for _a in (_CONJ_LEFT_HAMILTON_T, _ROTATE, _ROTATE_PLUS_I):
+_ROT_PAIRS = np.vstack([_rotation_pairs(False), _rotation_pairs(True)])  # R(e); I + R(dq)
+_CONJ_CROSS = _conj_cross_tensor()
+_ONES = np.ones(3)
+_SELECT = np.zeros((_NZ, 4))  # quaternions (4 rows) -> the rows of Z
+for _j, _comp in enumerate(_Z_ROWS):
+    _SELECT[_j, _COMP[_comp]] = 1.0
+_QUARTER = np.full((3, 3), 0.25)  # |u|^2 / 4 in each of three rows
+_GROUP = np.zeros((9, 9))  # (f + R(dq) f) repeated: row 3 r + c gets the sum of rows 3 c + d
+_EXPAND = np.zeros((3, 9))  # K -> K (x) 1^T: column 3 r + c of the result is column r of K
+for _r in range(3):
+    for _c in range(3):
+        _GROUP[3 * _r + _c, 3 * _c : 3 * _c + 3] = 1.0
+        _EXPAND[_r, 3 * _r + _c] = 1.0
+_EXPAND_T = np.ascontiguousarray(_EXPAND.T)
+for _a in (_ROT_PAIRS, _CONJ_CROSS, _ONES, _SELECT, _QUARTER, _GROUP, _EXPAND_T):
     _a.flags.writeable = False
 
 
@@ -102,45 +138,67 @@ class ImuProcess:
         m = n_sigma
         self.m = m
         n = L.N_ERROR
-        # One product W chi^T fills rows 9:30 of B, whose rows 0:15 are the propagated errors
-        # X_T (components x points): rows 9:15 the bias errors (passed through), then
-        # C = rows 15:30: [dth_x, inc_x, dth_y, inc_y, dth_z, inc_z] (so that C[0:6] holds
-        # the 62 rotation vectors, component by component), f (3), the linear parts of dp (3)
-        # and dv (3), with inc = (omega - db_g) dt, f = acc - b_a - db_a (offsets in c).
-        self._B = np.zeros((n + n, m))
+        # One product [W | c] [chi | 1]^T fills rows 9:36 of B, whose rows 0:15 are the
+        # propagated errors X_T (components x points): rows 9:15 the bias errors (passed
+        # through); rows 15:21 [dth_x, inc_x, dth_y, inc_y, dth_z, inc_z] / 2 (so that they
+        # hold the 62 half rotation vectors, component by component), with
+        # inc = (omega - db_g) dt; rows 21:30 the specific force f = acc - b_a - db_a
+        # repeated (row 21 + 3 r + c holds f_c); rows 30:36 the linear parts of dp and dv.
+        # Rows 36:45 later hold R(dtheta) (f + R(dq) f) (its row 3 r + c terms), after the
+        # linear parts so that one product sums both. The offsets column c is Wo u with
+        # u = [(gyro - b_g) dt / 2, acc - b_a].
+        rows = 45
+        self._B = np.zeros((rows, m))
         self.X_T = self._B[0:n]
-        C = self._C = self._B[n:]
-        self._W = np.zeros((6 + n, n))
-        W = self._W
+        self._chi1 = np.zeros((m, n + 1))
+        self._chi1[:, n] = 1.0
+        W = self._W = np.zeros((36 - 9, n + 1), order="F")
+        Wo = self._Wo = np.zeros((36 - 9, 6))
+        o = -9  # B row -> W row
+        dt_half, dt_one = [], []
         for c in range(3):
-            W[c, L.E_BG.start + c] = W[3 + c, L.E_BA.start + c] = 1.0
-            W[6 + 2 * c, L.E_TH.start + c] = 0.5  # half angles (see propagate_T)
-            W[6 + 6 + c, L.E_BA.start + c] = -1.0
-            W[6 + 9 + c, L.E_P.start + c] = 1.0
-            W[6 + 12 + c, L.E_V.start + c] = 1.0
+            W[o + 9 + c, L.E_BG.start + c] = W[o + 12 + c, L.E_BA.start + c] = 1.0
+            W[o + 15 + 2 * c, L.E_TH.start + c] = 0.5
+            dt_half.append((o + 15 + 2 * c + 1, L.E_BG.start + c))
+            Wo[o + 15 + 2 * c + 1, c] = 1.0
+        for r in range(3):
+            for c in range(3):
+                W[o + 21 + 3 * r + c, L.E_BA.start + c] = -1.0
+                Wo[o + 21 + 3 * r + c, 3 + c] = 1.0
+        for c in range(3):
+            W[o + 30 + c, L.E_P.start + c] = 1.0
+            dt_one.append((o + 30 + c, L.E_V.start + c))
+            W[o + 33 + c, L.E_V.start + c] = 1.0
+        self._dt_half = tuple(np.array(dt_half).T)
+        self._dt_one = tuple(np.array(dt_one).T)
         self._W_dt = None
-        self._c = np.zeros((n, 1))
-        self._phi = C[0:6].reshape(3, 2 * m)  # a view: half rotation vectors, one per column
-        self._f = C[6:9]
-        self._lin = C[9:15]
+        self._u = np.zeros(6)
+        self._c = W[:, n]  # a contiguous column (W is in Fortran order)
+        self._B_lin = self._B[9:36]
+        self._phi = self._B[15:21].reshape(3, 2 * m)
+        self._F_rep = self._B[21:30]
+        self._prod = self._B[36:45]
+        self._MY = self._B[30:45]
         self._sq = np.empty((3, 2 * m))
         self._th = np.empty(2 * m)
         self._s = np.empty(2 * m)
-        self._quat = np.empty((4, 2 * m))  # [exp(dtheta) | dq] per column
-        self._outer = np.empty((4, 4, 2 * m))
-        self._Of = np.empty((16, 3, m))
-        self._h = np.empty((3, m))
-        self._Oh = self._Of  # the same memory: Of is used up before Oh is written
-        self._K = np.zeros((6, 3))
-        self._Mt = np.empty((6, 48))
+        self._quat = np.empty((4, 2 * m))
+        self._Z = np.empty((_NZ, 2 * m))
+        self._O = np.empty((10, 2 * m))
+        self._RR = np.empty((18, 2 * m))
+        self._P1 = np.empty((9, m))
+        self._h = np.empty((9, m))
+        self._Kt = np.empty((3, 6))
+        self._MA_T = np.zeros((15, 6))  # [I | M]^T: the linear parts, then M = K (x) 1^T
+        self._MA_T[0:6] = np.eye(6)
         self._Y = np.empty((6, m))
-        self._pq = self._outer.reshape(-1)[: 16 * m].reshape(4, 4, m)  # outer's, used up
-        self._conj_dq0 = np.empty(4)
-        self._HT = np.empty(64)
-        self._qrel = np.empty((4, m))
+        self._cq = np.empty(4)
+        self._HT = np.empty(96)
+        self._PQ = np.empty((16, m))
+        self._qrel = np.empty((6, m))
         self._usq = np.empty((3, m))
-        self._n = np.empty(m)
-        self._k = np.empty(m)
+        self._nh = np.empty((3, m))
+        self._k = np.empty((3, m))
         # Q(dt) = Q1 dt + Q2 dt^2 + Q3 dt^3 (exact for white acceleration noise on p, v).
         self._Q1 = np.zeros((n, n))
         self._Q2 = np.zeros((n, n))
@@ -160,46 +218,51 @@ class ImuProcess:
     def _make_views(self) -> SimpleNamespace:
         """Every slice and reshape of the work arrays that propagate_T uses, made once (a
         view costs a numpy call too)."""
-        m, quat, O = self.m, self._quat, self._outer.reshape(16, 2 * self.m)
+        m, Z, RR = self.m, self._Z, self._RR
         return SimpleNamespace(
-            B_out=self._B[9:],
-            C=self._C,
+            Wo=self._Wo,
+            W=self._W,
+            B_lin=self._B_lin,
             phi=self._phi,
             sq=self._sq,
-            sq0=self._sq[0],
-            sq1=self._sq[1],
-            sq2=self._sq[2],
             th=self._th,
             s=self._s,
-            quat_w=quat[0],
-            quat_vec=quat[1:4],
-            quat_a=quat[:, None, :],
-            quat_b=quat[None, :, :],
-            outer=self._outer,
-            O_dq=O[:, None, m:],
-            O_e=O[:, None, :m],
-            f=self._f[None],
-            Of=self._Of,
-            Of48=self._Of.reshape(48, m),
+            quat=self._quat,
+            quat_w=self._quat[0],
+            quat_vec=self._quat[1:4],
+            Z=Z,
+            Z_a=Z[_PAIR_A],
+            Z_b=Z[_PAIR_B],
+            O=self._O,
+            RR=RR,
+            R_e=RR[0:9, :m],
+            R_dq=RR[9:18, m:],
+            F_rep=self._F_rep,
+            P1=self._P1,
             h=self._h,
-            h_b=self._h[None],
-            Oh=self._Oh,
-            Oh48=self._Oh.reshape(48, m),
-            K_flat=self._K.reshape(-1),
+            prod=self._prod,
+            Kt=self._Kt,
+            Kt_flat=self._Kt.reshape(-1),
+            M_T=self._MA_T[6:15],
+            MA=self._MA_T.T,
+            MY=self._MY,
+            Y=self._Y,
             Y0=self._Y[:, 0:1],
+            Y0_flat=self._Y[:, 0],
             X_pv=self.X_T[0:6],
             X_th=self.X_T[L.E_TH],
-            dq0=quat[:, m],
-            q_e_a=quat[:, None, :m],
-            dq_b=quat[None, :, m:],
-            HT=self._HT.reshape(4, 16),
-            pq16=self._pq.reshape(16, m),
-            u=self._qrel[1:4],
+            dq0=self._quat[:, m],  # the central point's increment
+            cq=self._cq,
+            HT=self._HT.reshape(6, 16),
+            Z_e=Z[_CROSS_E, :m],
+            Z_d=Z[_CROSS_D, m:],
+            PQ=self._PQ,
+            qrel=self._qrel,
+            w_half=self._qrel[0:3],
+            u=self._qrel[3:6],
             usq=self._usq,
-            usq0=self._usq[0],
-            usq1=self._usq[1],
-            usq2=self._usq[2],
-            qrel_w=self._qrel[0],
+            nh=self._nh,
+            k=self._k,
         )
 
     def propagate(
@@ -222,79 +285,81 @@ class ImuProcess:
         self, x: np.ndarray, chi: np.ndarray, gyro_R: np.ndarray, acc_R: np.ndarray, dt_s: float
     ) -> np.ndarray:
         """:meth:`propagate`, returning the errors as columns: ``X_T`` (15, m), a view of a
-        buffer that the next call overwrites."""
+        buffer that the next call overwrites. ``chi`` may also be (m, 16) with a last column
+        of ones (:attr:`.sigma.SigmaPoints.chi1`), which saves a copy."""
         v = self._views
         X = x.tolist()
         # the inputs: arrays, or plain floats (the estimator's 1 kHz path)
         gx, gy, gz = gyro_R.tolist() if type(gyro_R) is np.ndarray else gyro_R
         ax, ay, az = acc_R.tolist() if type(acc_R) is np.ndarray else acc_R
+        if chi.shape[1] == L.N_ERROR:
+            self._chi1[:, : L.N_ERROR] = chi
+            chi = self._chi1
         # everything linear in the errors, in one product
-        W, c = self._W, self._c
+        W = v.W
         if dt_s != self._W_dt:
             self._W_dt = dt_s
-            for k in range(3):
-                W[6 + 2 * k + 1, L.E_BG.start + k] = -0.5 * dt_s
-                W[6 + 9 + k, L.E_V.start + k] = dt_s
+            W[self._dt_half] = -0.5 * dt_s
+            W[self._dt_one] = dt_s
         h = 0.5 * dt_s
-        c[1, 0], c[3, 0], c[5, 0] = (gx - X[10]) * h, (gy - X[11]) * h, (gz - X[12]) * h
-        c[6, 0], c[7, 0], c[8, 0] = ax - X[13], ay - X[14], az - X[15]
-        _dot(W, chi.T, v.B_out)
-        _add(v.C, c, v.C)
-        # the 62 unit quaternions exp(phi): attitude errors, then rotation increments, from
-        # the half vectors phi/2 (exact scalings by 2, one call fewer than from phi)
-        phi, th, s = v.phi, v.th, v.s
+        u_g = ((gx - X[10]) * h, (gy - X[11]) * h, (gz - X[12]) * h)
+        self._u[:] = (*u_g, ax - X[13], ay - X[14], az - X[15])
+        _dot(v.Wo, self._u, self._c)
+        _dot(W, chi.T, v.B_lin)
+        # the 62 unit quaternions exp(phi) of the half vectors phi (attitude errors, then
+        # rotation increments), then their components in the rows of Z
+        phi, th, sn = v.phi, v.th, v.s
         _mul(phi, phi, v.sq)
-        _add(v.sq0, v.sq1, th)
-        _add(th, v.sq2, th)
+        _dot(_ONES, v.sq, th)
         _sqrt(th, th)  # th/2
         _cos(th, v.quat_w)
-        _sin(th, s)
+        _sin(th, sn)
         # sin(th/2)/(th/2) on phi/2; where th ~ 0 the vector part is ~0 too, so the guard's
         # error is nil.
         _max(th, 0.5 * _EPS_NORM, out=th)
-        _div(s, th, s)
-        _mul(phi, s, v.quat_vec)
-        _mul(v.quat_a, v.quat_b, v.outer)
+        _div(sn, th, sn)
+        _mul(phi, sn, v.quat_vec)
+        _dot(_SELECT, v.quat, v.Z)
         # specific force through both rotations: a_W - g_W = R(q) R(dtheta) (f + R(dq) f) / 2
-        _mul(v.O_dq, v.f, v.Of)
-        _dot(_ROTATE_PLUS_I, v.Of48, v.h)
-        _mul(v.O_e, v.h_b, v.Oh)
+        _mul(v.Z_a, v.Z_b, v.O)
+        _dot(_ROT_PAIRS, v.O, v.RR)  # R(dtheta) | I + R(dq), as rows of the 9 elements
+        _mul(v.R_dq, v.F_rep, v.P1)
+        _dot(_GROUP, v.P1, v.h)  # f + R(dq) f, component c in rows 3 r + c
+        _mul(v.R_e, v.h, v.prod)
         # [dp; dv] = lin + [dt^2/4; dt/2] R(q) R(dtheta) (f + R(dq) f), relative to point 0
         w, i, j, k = X[6:10]
+        # R(q) column by column (K^T's rows)
         r = (
-            1 - 2 * (j * j + k * k), 2 * (i * j - w * k), 2 * (i * k + w * j),
-            2 * (i * j + w * k), 1 - 2 * (i * i + k * k), 2 * (j * k - w * i),
-            2 * (i * k - w * j), 2 * (j * k + w * i), 1 - 2 * (i * i + j * j),
+            1 - 2 * (j * j + k * k), 2 * (i * j + w * k), 2 * (i * k - w * j),
+            2 * (i * j - w * k), 1 - 2 * (i * i + k * k), 2 * (j * k + w * i),
+            2 * (i * k + w * j), 2 * (j * k - w * i), 1 - 2 * (i * i + j * j),
         )  # fmt: skip
         a, b = 0.25 * dt_s * dt_s, 0.5 * dt_s
-        v.K_flat[:] = [a * e for e in r] + [b * e for e in r]
-        _dot(self._K, _ROTATE, self._Mt)
-        Y = self._Y
-        _dot(self._Mt, v.Oh48, Y)
-        _add(Y, self._lin, Y)
+        ra = [a * e for e in r]
+        rb = [b * e for e in r]
+        v.Kt_flat[:] = ra[0:3] + rb[0:3] + ra[3:6] + rb[3:6] + ra[6:9] + rb[6:9]
+        _dot(_EXPAND_T, v.Kt, v.M_T)
+        Y = v.Y
+        _dot(v.MA, v.MY, Y)
         _sub(Y, v.Y0, v.X_pv)
         # attitude errors: log(dq_0^-1 * exp(dtheta) * dq), one bilinear map of the pairs
         # (exp(dtheta), dq) whose coefficients are linear in conj(dq_0)
         dw, dx, dy, dz = v.dq0.tolist()
-        cq = self._conj_dq0
-        cq[0], cq[1], cq[2], cq[3] = dw, -dx, -dy, -dz
-        _dot(cq, _CONJ_LEFT_HAMILTON_T, self._HT)
-        _mul(v.q_e_a, v.dq_b, self._pq)
-        qrel, nrm, kk = self._qrel, self._n, self._k
-        _dot(v.HT, v.pq16, qrel)
-        u = v.u
+        v.cq[:] = dw, -dx, -dy, -dz
+        _dot(v.cq, _CONJ_CROSS, self._HT)
+        _mul(v.Z_e, v.Z_d, v.PQ)
+        _dot(v.HT, v.PQ, v.qrel)  # (w/2, w/2, w/2, u)
+        u, nh, kk = v.u, v.nh, v.k
         _mul(u, u, v.usq)
-        _add(v.usq0, v.usq1, nrm)
-        _add(nrm, v.usq2, nrm)
-        _sqrt(nrm, nrm)
-        _atan2(nrm, v.qrel_w, kk)
-        _max(nrm, _EPS_NORM, out=nrm)
-        _div(kk, nrm, kk)
-        _mul(kk, 2.0, kk)
+        _dot(_QUARTER, v.usq, nh)
+        _sqrt(nh, nh)  # |u| / 2
+        _atan2(nh, v.w_half, kk)
+        _max(nh, 0.5 * _EPS_NORM, out=nh)
+        _div(kk, nh, kk)  # 2 atan2(|u|, w) / |u|
         _mul(u, kk, v.X_th)
         # the central point itself (chi_0 = 0): Y[:, 0] holds its (a_W - g_W) dt^2/4 ...
         px, py, pz, vx, vy, vz = X[0:6]
-        ppx, ppy, ppz, pvx, pvy, pvz = v.Y0.ravel().tolist()
+        ppx, ppy, ppz, pvx, pvy, pvz = v.Y0_flat.tolist()
         gdt = _G_Z * dt_s  # g_W dt (along z)
         x[0:10] = (
             px + dt_s * vx + ppx,
