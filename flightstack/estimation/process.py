@@ -173,6 +173,15 @@ class ImuProcess:
         self._dt_one = tuple(np.array(dt_one).T)
         self._W_dt = None
         self._u = np.zeros(6)
+        # the symmetric set's linear image: [(gamma W L)^T; c^T]^T times [0, I, -I; 1 ... 1]
+        self._gamma = None
+        self._WgT = np.zeros((n, 36 - 9))
+        self._T = np.zeros((n + 1, 36 - 9))
+        self._SIGNS = np.zeros((n + 1, m))
+        self._SIGNS[0:n, 1 : n + 1] = np.eye(n)
+        self._SIGNS[0:n, n + 1 :] = -np.eye(n)
+        self._SIGNS[n] = 1.0
+        self._SIGNS.flags.writeable = False
         self._c = W[:, n]  # a contiguous column (W is in Fortran order)
         self._B_lin = self._B[9:36]
         self._phi = self._B[15:21].reshape(3, 2 * m)
@@ -223,6 +232,10 @@ class ImuProcess:
             Wo=self._Wo,
             W=self._W,
             B_lin=self._B_lin,
+            chi1_T=self._chi1.T,
+            T_lin=self._T[0 : L.N_ERROR],
+            T_c=self._T[L.N_ERROR],
+            T_all_T=self._T.T,
             phi=self._phi,
             sq=self._sq,
             th=self._th,
@@ -281,31 +294,57 @@ class ImuProcess:
         """
         X_out[:] = self.propagate_T(x, chi, gyro_R, acc_R, dt_s).T
 
+    def propagate_factor_T(
+        self,
+        x: np.ndarray,
+        L_factor: np.ndarray,
+        gamma: float,
+        gyro_R: np.ndarray,
+        acc_R: np.ndarray,
+        dt_s: float,
+    ) -> np.ndarray:
+        """:meth:`propagate_T` of the symmetric set ``0, +gamma L e_k, -gamma L e_k`` (the
+        filter's points, see :mod:`.sigma`) from the factor ``L`` itself: the points are never
+        formed, their linear image is ``c 1^T + [0, W gamma L, -W gamma L]``, one product of
+        ``[(gamma W L)^T; c^T]`` with a constant (16, m) matrix of zeros, ones and signs."""
+        return self.propagate_T(x, None, gyro_R, acc_R, dt_s, (L_factor, gamma))
+
     def propagate_T(
-        self, x: np.ndarray, chi: np.ndarray, gyro_R: np.ndarray, acc_R: np.ndarray, dt_s: float
+        self,
+        x: np.ndarray,
+        chi: np.ndarray | None,
+        gyro_R: np.ndarray,
+        acc_R: np.ndarray,
+        dt_s: float,
+        _factor: tuple[np.ndarray, float] | None = None,
     ) -> np.ndarray:
         """:meth:`propagate`, returning the errors as columns: ``X_T`` (15, m), a view of a
-        buffer that the next call overwrites. ``chi`` may also be (m, 16) with a last column
-        of ones (:attr:`.sigma.SigmaPoints.chi1`), which saves a copy."""
+        buffer that the next call overwrites."""
         v = self._views
         X = x.tolist()
         # the inputs: arrays, or plain floats (the estimator's 1 kHz path)
         gx, gy, gz = gyro_R.tolist() if type(gyro_R) is np.ndarray else gyro_R
         ax, ay, az = acc_R.tolist() if type(acc_R) is np.ndarray else acc_R
-        if chi.shape[1] == L.N_ERROR:
-            self._chi1[:, : L.N_ERROR] = chi
-            chi = self._chi1
         # everything linear in the errors, in one product
         W = v.W
-        if dt_s != self._W_dt:
+        if dt_s != self._W_dt or (_factor is not None and _factor[1] != self._gamma):
             self._W_dt = dt_s
             W[self._dt_half] = -0.5 * dt_s
             W[self._dt_one] = dt_s
+            if _factor is not None:
+                self._gamma = _factor[1]
+                np.multiply(W[:, : L.N_ERROR].T, self._gamma, out=self._WgT)
         h = 0.5 * dt_s
         u_g = ((gx - X[10]) * h, (gy - X[11]) * h, (gz - X[12]) * h)
         self._u[:] = (*u_g, ax - X[13], ay - X[14], az - X[15])
-        _dot(v.Wo, self._u, self._c)
-        _dot(W, chi.T, v.B_lin)
+        if _factor is None:
+            self._chi1[:, : L.N_ERROR] = chi
+            _dot(v.Wo, self._u, self._c)
+            _dot(W, v.chi1_T, v.B_lin)
+        else:
+            _dot(_factor[0].T, self._WgT, v.T_lin)  # (gamma W L)^T
+            _dot(v.Wo, self._u, v.T_c)
+            _dot(v.T_all_T, self._SIGNS, v.B_lin)
         # the 62 unit quaternions exp(phi) of the half vectors phi (attitude errors, then
         # rotation increments), then their components in the rows of Z
         phi, th, sn = v.phi, v.th, v.s

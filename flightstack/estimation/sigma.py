@@ -37,16 +37,20 @@ class SigmaPoints:
         self.Wm.flags.writeable = False
         self.Wc.flags.writeable = False
         self.L = np.zeros((n, n))  # Cholesky factor of the last call
-        # error sigma points of the last call, as the first n columns of ``chi1``, whose last
-        # column is 1 (so that an affine map of the points is one product)
-        self.chi1 = np.zeros((self.n_sigma, n + 1))
-        self.chi1[:, n] = 1.0
-        self.chi = self.chi1[:, :n]
+        self.chi = np.zeros((self.n_sigma, n))  # error sigma points of the last call
         self._plus, self._minus = self.chi[1 : n + 1], self.chi[n + 1 :]
 
+    def factor(self, P: np.ndarray) -> np.ndarray:
+        """The lower Cholesky factor ``L`` of ``P`` (kept as ``self.L``), for a consumer that
+        forms ``+/- gamma L e_k`` itself (``chi`` is not updated)."""
+        L, info = lapack.dpotrf(P, lower=1, clean=1)
+        if info != 0:
+            raise NotPositiveDefinite(f"covariance is not positive definite (dpotrf {info})")
+        self.L = L
+        return L
+
     def generate(self, P: np.ndarray) -> np.ndarray:
-        """Error sigma points (2n+1, n) of ``N(0, P)`` into ``self.chi`` (a view of
-        ``self.chi1``); also keeps ``L``."""
+        """Error sigma points (2n+1, n) of ``N(0, P)`` into ``self.chi``; also keeps ``L``."""
         L, info = lapack.dpotrf(P, lower=1, clean=1)
         if info != 0:
             raise NotPositiveDefinite(f"covariance is not positive definite (dpotrf {info})")

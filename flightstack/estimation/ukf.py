@@ -62,8 +62,10 @@ class ErrorStateUkf:
     ) -> None:
         """One step over ``dt_s`` with the (step-averaged) IMU sample (arrays, or three plain
         floats each); raises :class:`~.sigma.NotPositiveDefinite` if ``P`` broke down."""
-        self.sigma.generate(self.P)
-        X = self.process.propagate_T(self.x, self.sigma.chi1, gyro_R, acc_R, dt_s)
+        sigma = self.sigma
+        X = self.process.propagate_factor_T(
+            self.x, sigma.factor(self.P), sigma.gamma, gyro_R, acc_R, dt_s
+        )
         # unscented transform of the errors (the bias rows pass through unchanged)
         _dot(X, self._C, self._XC)
         _dot(self._XG, self._X_T_T, self.P)
