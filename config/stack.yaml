@@ -132,6 +132,16 @@ control:
     contact_kp_extra_n_per_m: 80.0          # N/m, in contact along the normal
     contact_observer_tangent_fraction: 0.5  # in contact, along the surface
     contact_friction_coeff: 0.3             # the mission's tip-on-steel friction
+    # In contact, a stiffness on the vehicle's own excursion from its planned path (the
+    # integral of the velocity error since the contact began), less the offset it settles at
+    # (that integral low-passed over contact_vehicle_hold_s): not in the paper. Why
+    # (wind_6mps): with the tip held by friction e_E does not see the vehicle move, and what
+    # the observer leaves of a gust (its lag at 9 rad/s) moved the vehicle 1.5 cm towards the
+    # pipe and 2.5 cm up in a lull; the arm bent, the push rose, then fell as the gust came
+    # back, and the tip slipped 4 cm around the pipe, 10-15 deg off the normal. The feedback
+    # is on the vehicle (collocated, no elastic joint in the loop).
+    contact_vehicle_kp_n_per_m: 40.0
+    contact_vehicle_hold_s: 2.0
     error_limit_m: [0.5, 0.5, 0.5]          # at most 4 N of P action per axis
     velocity_error_limit_m_s: [1.0, 1.0, 1.0]
     # |K_I sigma| bounds: lateral 6 N covers a 6 m/s wind (~3 N) or the 3.5 N spring end stop;

@@ -86,6 +86,16 @@ class PositionControlConfig:
         "with the observer: Coulomb coefficient of the friction feed-forward along the "
         "planned sliding (0: none)",
     )
+    contact_vehicle_kp_n_per_m: float = param(
+        "N/m",
+        0.0,
+        200.0,
+        "in contact: stiffness on the vehicle's excursion from its planned path, less the "
+        "offset it settles at (0: off)",
+    )
+    contact_vehicle_hold_s: float = param(
+        "s", 0.1, 30.0, "in contact: time constant of the vehicle offset the stiffness leaves"
+    )
     error_limit_m: Vec = positive("m", 5.0, "per-axis clamp of e_E before the gains", 3)
     velocity_error_limit_m_s: Vec = positive("m/s", 10.0, "per-axis clamp of the velocity error", 3)
     integral_limit_n: Vec = _nonneg("N", 50.0, "largest |K_P^I sigma| per axis (anti-windup)", 3)

@@ -89,6 +89,7 @@ class VehicleController:
         self.position.state.reset()
         self.position.contact_s = 0.0
         self.position.obs_z = None
+        self.position.reset_contact_stiffness()
         self.saturated = False
 
     def step(

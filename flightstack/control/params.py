@@ -50,6 +50,8 @@ class PositionParams:
     observer_tangent_fraction: float = 0.0  # ... share of the tangential change cancelled
     contact_kp_extra_n_per_m: float = 0.0  # in contact: more K_P along z_I
     friction_coeff: float = 0.0  # ... Coulomb coefficient of the friction feed-forward
+    contact_vehicle_kp_n_per_m: float = 0.0  # in contact: stiffness on the vehicle's excursion
+    contact_vehicle_hold_s: float = 2.0  # ... from its own offset low-passed over this
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,6 +107,8 @@ def control_params(cfg: Any) -> ControlParams:
             observer_tangent_fraction=float(p.contact_observer_tangent_fraction),
             contact_kp_extra_n_per_m=float(p.contact_kp_extra_n_per_m),
             friction_coeff=float(p.contact_friction_coeff),
+            contact_vehicle_kp_n_per_m=float(p.contact_vehicle_kp_n_per_m),
+            contact_vehicle_hold_s=float(p.contact_vehicle_hold_s),
         ),
         attitude=AttitudeParams(
             kp_nm_per_rad=_ro(a.kp_nm_per_rad),

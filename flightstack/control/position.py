@@ -51,6 +51,16 @@ What ``wind_6mps`` taught (issue 10; config/stack.yaml has the figures):
 - in free flight the gusts moved the tip by centimetres, so the approach touched early and
   off its planned point: hence the free-flight part.
 
+**The vehicle stiffness in contact** (not in the paper; ``contact_vehicle_kp_n_per_m`` = 0
+turns it off): ``K_V (xi - xi_lp)``, with ``xi`` the integral of the vehicle velocity error
+``v_R^n - v_R`` since the contact began (the vehicle's excursion from its planned path) and
+``xi_lp`` that integral low-passed over ``contact_vehicle_hold_s``, so the offset the vehicle
+settles at (the arm's deflection, which the plan does not know) is left alone. With the tip
+held by friction ``e_E`` does not see the vehicle move: what the observer left of a gust moved
+it 1.5 cm towards the pipe and 2.5 cm up in wind_6mps, the arm bent, and when the gust came
+back the push fell and the tip slipped 4 cm around the pipe. The feedback is on the vehicle,
+collocated with the thrust: no elastic joint in this loop.
+
 The elastic-joint condition concerns the feedback on the tip (``K_P``, and in contact the
 extra normal gain, which the planner's check proves); the observer closes on the vehicle's
 own velocity (collocated), below the arm's modes.
@@ -117,6 +127,8 @@ class PositionLaw:
         self._d0 = _ZERO3  # ... the low-passed one at the first cycle in contact
         self._ff = _ZERO3  # last feed-forward (N, W), subtracted from f_W
         self._ff_tip = _ZERO3  # ... the part of it that acts at the tip (contact)
+        self._xi = _ZERO3  # in contact: integral of the vehicle velocity error (m, W)
+        self._xi_lp = _ZERO3  # ... low-passed over contact_vehicle_hold_s
         self.use_ee_derivative = False
         self.select_derivative(params.derivative)
 
@@ -220,6 +232,13 @@ class PositionLaw:
             # and the arm are in series with the loop (the planner's check proves it)
             k = p.contact_kp_extra_n_per_m * (e[0] * z[0] + e[1] * z[1] + e[2] * z[2])
             f0, f1, f2 = f0 + k * z[0], f1 + k * z[1], f2 + k * z[2]
+        if z is not None and p.contact_vehicle_kp_n_per_m > 0.0:
+            # in contact, a stiffness on the vehicle's own excursion (collocated: no elastic
+            # joint in the loop), less the offset it settles at (see the module)
+            k, xi, lp = p.contact_vehicle_kp_n_per_m, self._xi, self._xi_lp
+            f0 += k * (xi[0] - lp[0])
+            f1 += k * (xi[1] - lp[1])
+            f2 += k * (xi[2] - lp[2])
         self._ff = self._ff_tip = _ZERO3
         if z is not None and (p.contact_force_n > 0.0 or p.observer_rad_s > 0.0):
             x = min(1.0, self.contact_s / p.contact_force_ramp_s)
@@ -278,6 +297,10 @@ class PositionLaw:
                 )
         return ff
 
+    def reset_contact_stiffness(self) -> None:
+        """Forget the vehicle's excursion in contact (a new contact starts from zero)."""
+        self._xi = self._xi_lp = _ZERO3
+
     def observe(self, dt_s: float, v_W_R: np.ndarray, f_W_applied: np.ndarray) -> None:
         """Advance the external-force observer (see the module) with the measured velocity
         and the force (N, W, gravity excluded) this cycle's allocation achieved."""
@@ -315,5 +338,16 @@ class PositionLaw:
         """:meth:`integrate` with ``z_I`` (float 3-sequence) in contact, ``None`` out of it."""
         self.contact_s = self.contact_s + dt_s if z_I is not None else 0.0
         p, e = self._p, self.state.e_E_W
+        if z_I is not None and p.contact_vehicle_kp_n_per_m > 0.0:
+            de, xi, lp = self.state.de_W, self._xi, self._xi_lp
+            xi = self._xi = (xi[0] + dt_s * de[0], xi[1] + dt_s * de[1], xi[2] + dt_s * de[2])
+            k = min(1.0, dt_s / p.contact_vehicle_hold_s)
+            self._xi_lp = (
+                lp[0] + k * (xi[0] - lp[0]),
+                lp[1] + k * (xi[1] - lp[1]),
+                lp[2] + k * (xi[2] - lp[2]),
+            )
+        elif self._xi is not _ZERO3:
+            self._xi = self._xi_lp = _ZERO3
         rate = e if z_I is None else dead_zone_rate_z(e, z_I, p.epsilon_i_m, p.epsilon_i_below_m)
         integrate_clamped(self.state.sigma_W, rate, dt_s, self._sigma_max, unwind_only)

@@ -33,6 +33,13 @@ from flightstack.model.so3 import exp_so3
 RTOL = 1e-9
 
 
+@pytest.fixture
+def params(params):
+    """The shipped parameters without the contact vehicle stiffness: the frozen numpy laws
+    predate it (it is tested on its own in test_position.py)."""
+    return replace(params, position=replace(params.position, contact_vehicle_kp_n_per_m=0.0))
+
+
 def _close(a, b, what: str, k: int) -> None:
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     scale = max(1.0, float(np.max(np.abs(b))))

@@ -154,3 +154,53 @@ def test_integral_does_not_wind_up_while_saturated(params, model):
     for _ in range(100):
         law.integrate(0.002, np.eye(3), False, unwind_only=True)
     np.testing.assert_array_equal(law.state.sigma_W, Z3)
+
+
+def _contact_law(params, model, kv):
+    p = replace(params.position, observer_rad_s=0.0, contact_kp_extra_n_per_m=0.0,
+                contact_vehicle_kp_n_per_m=kv, contact_vehicle_hold_s=2.0)  # fmt: skip
+    m = model.total_mass_kg
+    return PositionLaw(p, m, np.array([0.0, 0.0, m * GRAVITY_M_S2]))
+
+
+def _contact_cycles(pos, seconds, v_R, z_I=(1.0, 0.0, 0.0), dt=0.002):
+    """Cycles in contact with the tip on its reference (e_E = 0, as a tip held by friction)
+    and the vehicle moving at ``v_R`` against a still reference; the last force."""
+    p_E = [0.5, 0.0, 1.0]
+    for _ in range(round(seconds / dt)):
+        f = pos.force_f(np.eye(3).tolist(), p_E, p_E, _ZERO, v_R, _ZERO, None, None, z_I, 1.0)
+        pos.integrate_f(dt, z_I, False)
+    return np.array(f) - pos._g1
+
+
+_ZERO = (0.0, 0.0, 0.0)
+
+
+def test_in_contact_the_vehicle_excursion_is_opposed(params, model):
+    """With the tip still on its reference, the vehicle drifting up at 1 cm/s for 0.5 s
+    (5 mm) meets the stiffness on its excursion: K_D's damping plus K_V x ~4.4 mm down
+    (the held offset has taken ~12 % of it over 2 s); without the stiffness only K_D."""
+    v = (0.0, 0.0, 0.01)
+    f_on = _contact_cycles(_contact_law(params, model, 40.0), 0.5, v)
+    f_off = _contact_cycles(_contact_law(params, model, 0.0), 0.5, v)
+    kd_z = params.position.kd_n_s_per_m[2]
+    assert f_off[2] == pytest.approx(-kd_z * 0.01, abs=1e-9)
+    excursion = -0.005  # m: the integral of v_ref - v_R
+    held = f_on[2] - f_off[2]
+    assert 40.0 * excursion * 0.95 < held < 40.0 * excursion * 0.8
+
+
+def test_the_vehicle_stiffness_leaves_a_steady_offset(params, model):
+    """A vehicle that settled 1 cm off its planned path (the arm's deflection the plan does
+    not know) is not pulled back: the held offset follows it with contact_vehicle_hold_s."""
+    pos = _contact_law(params, model, 40.0)
+    _contact_cycles(pos, 1.0, (0.0, 0.0, 0.01))  # 1 cm up in 1 s
+    f = _contact_cycles(pos, 12.0, _ZERO)  # then still for 6 time constants
+    assert abs(f[2]) < 40.0 * 0.01 * 0.01  # < 1 % of the first pull
+
+
+def test_out_of_contact_the_vehicle_stiffness_is_off(params, model):
+    pos = _contact_law(params, model, 40.0)
+    _contact_cycles(pos, 0.5, (0.0, 0.0, 0.01))
+    f = _contact_cycles(pos, 0.01, (0.0, 0.0, 0.01), z_I=None)
+    assert f[2] == pytest.approx(-params.position.kd_n_s_per_m[2] * 0.01, abs=1e-9)
