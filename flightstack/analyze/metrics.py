@@ -52,8 +52,24 @@ def outcome(src: LogSource) -> str:
         return "completed"
     reason = str(np.asarray(m["failsafe"])[-1])
     if phase == "aborted":
+        reason = _full_abort_reason(src, reason)
         return f"aborted: {reason}" if reason else "aborted"
     return f"incomplete: {phase}" + (f" ({reason})" if reason else "")
+
+
+_ABORTED = "mission aborted: "
+
+
+def _full_abort_reason(src: LogSource, reason: str) -> str:
+    """The abort reason in full: the status's ``failsafe`` field holds 24 characters ("flight
+    failed: only 0 mo"), the mission's "mission aborted: ..." event the whole of it."""
+    if not src.has("events"):
+        return reason
+    for text in reversed(np.asarray(src.topic("events")["text"]).astype(str).tolist()):
+        i = text.find(_ABORTED)
+        if i >= 0 and text[i + len(_ABORTED) :].startswith(reason):
+            return text[i + len(_ABORTED) :]
+    return reason
 
 
 def passes_expected(src: LogSource) -> int | None:
