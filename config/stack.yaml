@@ -118,9 +118,10 @@ control:
     # - in contact, the normal share a = 1: the holder is regulated at the planned depth
     #   (mission contact.preload_depth_m, 4 mm: 0.5 N preload + 150 N/m x 4 mm = 1.1 N, below
     #   K_P r; the 1 cm of before would push 2 N and slide the tip around the pipe), with
-    #   contact_kp_extra_n_per_m more stiffness along the normal; half the change along the
-    #   surface less the expected friction (the gusts there; the whole of it fails the
-    #   planner's check); a Coulomb feed-forward along the planned sliding and its moment.
+    #   contact_kp_extra_n_per_m more stiffness along the normal; the change along the
+    #   surface less the expected friction (the gusts there: the whole of it since the vehicle
+    #   stiffness below holds the vehicle; without it the whole failed the planner's check and
+    #   half was cancelled); a Coulomb feed-forward along the planned sliding and its moment.
     # 9 rad/s is below the arm's modes (16-19 rad/s). With 6 and 40 N/m the gusts at the end
     # of a pass still let the push fall to the holder's 0.5 N preload for a moment in one seed
     # (wind_6mps 20190522; the truth's spring_force_n): held by less friction, the tip slid
@@ -130,7 +131,8 @@ control:
     contact_observer_fraction: 1.0          # the normal share in contact
     contact_observer_limit_n: 6.0           # N, mean wind ~2.6 N + 3 sigma of gusts
     contact_kp_extra_n_per_m: 80.0          # N/m, in contact along the normal
-    contact_observer_tangent_fraction: 0.5  # in contact, along the surface
+    contact_observer_tangent_fraction: 1.0  # in contact, along the surface (wind_6mps worst
+                                            # seed 11.8 deg at 0.5, 10.6 at 0.8, 9.4 at 1)
     contact_friction_coeff: 0.3             # the mission's tip-on-steel friction
     # In contact, a stiffness on the vehicle's own excursion from its planned path (the
     # integral of the velocity error since the contact began), less the offset it settles at

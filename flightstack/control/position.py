@@ -46,8 +46,9 @@ What ``wind_6mps`` taught (issue 10; config/stack.yaml has the figures):
 - on the convex pipe the surface's reaction turns with the contact point: a push ``F`` on a
   radius ``r`` is a negative stiffness ``F / r`` around the pipe, against ``K_P`` there;
   above ``K_P r`` the tip slides around the pipe;
-- cancelling the whole change along the surface closes a loop through the arm's soft
-  in-plane direction (the planner's check diverges): only a share, less the friction;
+- cancelling the whole change along the surface (less the friction) closed a loop through
+  the arm's soft in-plane direction (the planner's check diverged) until the vehicle
+  stiffness below held the vehicle; with it the whole is cancelled (the shipped share 1);
 - in free flight the gusts moved the tip by centimetres, so the approach touched early and
   off its planned point: hence the free-flight part.
 
