@@ -207,20 +207,19 @@ def main() -> int:
         )
         # The watcher's session was opened before the daemon listens: Zenoh retries the
         # connection with a growing period (1 s, 2 s, 4 s, ...), and a daemon that starts
-        # slowly (a fresh clone compiles its modules first) is reached seconds later. Wait
-        # for a first sample through the bus, then give the other links time to come up.
-        deadline = time.monotonic() + 60.0
-        while not watch.heard.wait(0.1):
+        # slowly (a loaded machine) is reached seconds later. Wait for a first sample through
+        # the bus, then 3 s more for the other links to identify and stream.
+        deadline, settled = time.monotonic() + 60.0, None
+        while settled is None or time.monotonic() < settled:
             if stack_proc.poll() is not None:
                 print("hil: the daemon exited at start-up", file=sys.stderr)
                 return 1
-            if time.monotonic() > deadline:
+            if watch.heard.is_set():
+                settled = settled or time.monotonic() + 3.0
+            elif time.monotonic() > deadline:
                 print("hil: nothing from the daemon on the bus in 60 s", file=sys.stderr)
                 return 1
-        time.sleep(3.0)  # identify, streams up
-        if stack_proc.poll() is not None:
-            print("hil: the daemon exited at start-up", file=sys.stderr)
-            return 1
+            time.sleep(0.1)
         watch.start_window()
         time.sleep(args.seconds)
         ok, table = verdict(watch, args.seconds, expected_rates(stack, scenario))

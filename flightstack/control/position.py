@@ -81,7 +81,7 @@ import numpy as np
 
 from .integral import dead_zone_rate_z, integrate_clamped
 from .params import PositionParams
-from .small import mat_t_vec
+from .small import mat_t_vec, toward3
 
 _ZERO3 = (0.0, 0.0, 0.0)
 _V_EPS2 = 0.002**2  # (m/s)^2: friction regularised below 2 mm/s of planned sliding
@@ -316,12 +316,7 @@ class PositionLaw:
             self._d_lp = _ZERO3
         z, lp, g1, L = self._z, self._d_lp, self._g1, self._p.observer_rad_s
         d = self._d = (L * (mv[0] - z[0]), L * (mv[1] - z[1]), L * (mv[2] - z[2]))
-        k = min(1.0, dt_s / _HOLD_TAU_S)
-        self._d_lp = (
-            lp[0] + k * (d[0] - lp[0]),
-            lp[1] + k * (d[1] - lp[1]),
-            lp[2] + k * (d[2] - lp[2]),
-        )
+        self._d_lp = toward3(lp, d, min(1.0, dt_s / _HOLD_TAU_S))
         self._z = (
             z[0] + dt_s * (f_W[0] - g1[0] + d[0]),
             z[1] + dt_s * (f_W[1] - g1[1] + d[1]),
@@ -340,15 +335,10 @@ class PositionLaw:
         self.contact_s = self.contact_s + dt_s if z_I is not None else 0.0
         p, e = self._p, self.state.e_E_W
         if z_I is not None and p.contact_vehicle_kp_n_per_m > 0.0:
-            de, xi, lp = self.state.de_W, self._xi, self._xi_lp
+            de, xi = self.state.de_W, self._xi
             xi = self._xi = (xi[0] + dt_s * de[0], xi[1] + dt_s * de[1], xi[2] + dt_s * de[2])
-            k = min(1.0, dt_s / p.contact_vehicle_hold_s)
-            self._xi_lp = (
-                lp[0] + k * (xi[0] - lp[0]),
-                lp[1] + k * (xi[1] - lp[1]),
-                lp[2] + k * (xi[2] - lp[2]),
-            )
+            self._xi_lp = toward3(self._xi_lp, xi, min(1.0, dt_s / p.contact_vehicle_hold_s))
         elif self._xi is not _ZERO3:
-            self._xi = self._xi_lp = _ZERO3
+            self.reset_contact_stiffness()
         rate = e if z_I is None else dead_zone_rate_z(e, z_I, p.epsilon_i_m, p.epsilon_i_below_m)
         integrate_clamped(self.state.sigma_W, rate, dt_s, self._sigma_max, unwind_only)

@@ -78,6 +78,11 @@ def cross(a, b) -> tuple[float, float, float]:
     return (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
 
 
+def toward3(lp, x, k: float) -> tuple[float, float, float]:
+    """One step of a first-order low-pass on float 3-tuples: ``lp + k (x - lp)``."""
+    return (lp[0] + k * (x[0] - lp[0]), lp[1] + k * (x[1] - lp[1]), lp[2] + k * (x[2] - lp[2]))
+
+
 def clamp3(x, bound) -> tuple[float, float, float]:
     """:func:`clamp` on float 3-tuples (the same max-then-min, so the same NaN behaviour)."""
     return (
