@@ -34,6 +34,8 @@ links:
     imu_timeout_s: 0.5        # no IMU for this long: IMU absent
     min_rate_ratio: 0.8       # a stream below 80 % of its rate is a failure
     lockstep_timeout_s: 10.0  # SITL: no IMU for this long ends the run
+    lockstep_pipelined: true  # SITL: the simulator steps while the stack computes (its
+                              # default; false with firmware_sim --actuation-delay-ticks 0)
   arm:                        # Dynamixel MX-64 (id 1) + MX-28 (id 2), Protocol 2.0
     device: /dev/ttyUSB1
     baud: 1000000
@@ -243,6 +245,8 @@ estimation:
     dt_max_s: 0.005                     # intervals are bridged in 5 ms sub-steps
     gap_s: 0.02                         # 20 missing samples: IMU_GAP until the next pose
     stale_s: 0.05                       # no sample for 50 ms: IMU_STALE; restart from MoCap
+    covariance_every_n: 5               # the covariance over every n samples (mean: every one):
+                                        # 200 Hz, 1 kHz for the mean (tests/estimation/test_decimated.py)
 
   mocap:
     position_std_m: 0.0005              # OptiTrack-class: 0.3 mm per axis in the plant
@@ -481,7 +485,9 @@ tasks:
   fc_rx:      {rate_hz: 1000, budget_us: 200, order: 0}    # tk3: imu, motors/state, battery
   mocap_link: {rate_hz: 1000, budget_us: 150, order: 1}    # NatNet: mocap/othex, mocap/ee
   ec_link:    {rate_hz: 500, budget_us: 150, order: 2}     # EC instrument: ec/raw
-  arm_link:   {rate_hz: 100, budget_us: 1500, order: 3}    # Dynamixel sync write + sync read
+  fc_ack:     {rate_hz: 1000, budget_us: 50, order: 3}     # SITL: last tick's w, once this
+                                                           # tick's device data are read
+  arm_link:   {rate_hz: 100, budget_us: 1500, order: 4}    # Dynamixel sync write + sync read
   ukf:        {rate_hz: 1000, budget_us: 500, order: 10}   # state, ee (every IMU sample)
   mission:    {rate_hz: 50, budget_us: 1000, order: 15}    # mission, events; hands the plan and
                                                            # its maneuvers to flight (a new

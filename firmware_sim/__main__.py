@@ -83,8 +83,9 @@ def _add_run(sub) -> None:
         type=int,
         choices=(0, 1),
         default=1,
-        help="lockstep: 1 (default) steps the plant while the host computes, so the host's "
-        "answer to a tick applies one tick later; 0 = serial",
+        help="lockstep: 1 (default) steps the plant while the host computes, two ticks in "
+        "flight (the host acknowledges a tick once it has read the next one's device data), "
+        "so the host's answer to a tick applies one tick later; 0 = serial",
     )
 
 

@@ -20,7 +20,7 @@ from .config.robot import load_robot
 from .config.stack import StackConfig
 from .core.bus import Bus, ZenohBus
 from .core.clock import Clock, SimClock, WallClock
-from .core.executive import Executive, Task, TaskTiming
+from .core.executive import Executive, Task, TaskTiming, WiringError
 from .core.zenoh_session import open_session
 from .model import build_model
 from .tasks.arm_control import ArmControlTask
@@ -28,7 +28,7 @@ from .tasks.arm_link import ArmLinkTask, make_arm
 from .tasks.controller import ControllerTask
 from .tasks.ec_features import make_ec_features_task
 from .tasks.ec_link import EcLinkTask, make_ec
-from .tasks.fc_link import FcLink, FcRxTask, FcTxTask
+from .tasks.fc_link import FcAckTask, FcLink, FcRxTask, FcTxTask
 from .tasks.flight import FlightTask
 from .tasks.gcs import make_gcs_task
 from .tasks.logger import make_logger_task
@@ -129,6 +129,7 @@ TaskFactory = Callable[[BuildContext, TaskTiming], Task]
 TASK_FACTORIES: dict[str, TaskFactory] = {
     "fc_rx": lambda ctx, t: FcRxTask(t, ctx.fc(), ctx.cfg.links),
     "fc_tx": lambda ctx, t: FcTxTask(t, ctx.fc()),
+    "fc_ack": lambda ctx, t: FcAckTask(t, ctx.fc()),
     "arm_link": lambda ctx, t: ArmLinkTask(t, ctx.arm(), ctx.cfg.links),
     "mocap_link": lambda ctx, t: MocapLinkTask(t, ctx.mocap(), ctx.cfg.links),
     "ec_link": lambda ctx, t: EcLinkTask(t, ctx.ec(), ctx.cfg.links),
@@ -171,8 +172,37 @@ class Daemon:
         self.context.close()
 
 
+_DEVICE_READERS = ("fc_rx", "mocap_link", "ec_link")  # read what devices sent, no requests
+_DEVICE_REQUESTERS = ("arm_link",)  # requests answered from the simulator's current step
+
+
+def check_lockstep_tasks(cfg: StackConfig) -> None:
+    """Pipelined lockstep: ``fc_ack`` must run after the device readers and before the
+    requesters (firmware_sim/runner/lockstep.py), or the run is not reproducible, or stalls."""
+    tasks = cfg.tasks
+    if "fc_tx" not in tasks:
+        return
+    if "fc_ack" not in tasks:
+        raise WiringError(
+            "links.tk3.lockstep_pipelined is true but the task fc_ack is not in tasks: "
+            "nothing would acknowledge the simulator's ticks"
+        )
+    order = tasks["fc_ack"].order
+    early = [n for n in _DEVICE_READERS if n in tasks and tasks[n].order >= order]
+    late = [n for n in _DEVICE_REQUESTERS if n in tasks and tasks[n].order <= order]
+    if early or late:
+        raise WiringError(
+            f"tasks.fc_ack.order {order}: it must come after {', '.join(_DEVICE_READERS)} "
+            f"and before {', '.join(_DEVICE_REQUESTERS)} (out of place: "
+            f"{', '.join(early + late)})"
+        )
+
+
 def build_daemon(cfg: StackConfig, lockstep: bool = False, clock: Clock | None = None) -> Daemon:
-    """Open the bus and the devices, build the tasks. Raises DeviceError, UnknownTaskError."""
+    """Open the bus and the devices, build the tasks. Raises DeviceError, UnknownTaskError,
+    WiringError."""
+    if lockstep and cfg.links.tk3.lockstep_pipelined:
+        check_lockstep_tasks(cfg)
     session = open_session(cfg.bus.listen, cfg.bus.connect)
     bus = ZenohBus(session, cfg.vehicle.namespace)
     ctx = BuildContext(cfg, lockstep, bus=bus)

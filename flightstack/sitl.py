@@ -61,6 +61,8 @@ def write_run_config(stack_path: Path, ready: dict, out: Path, mocap_port: int) 
     links["arm"]["device"] = ready["arm"]
     links["ec"]["device"] = ready["ec"]
     links["mocap"]["host"], links["mocap"]["port"] = "127.0.0.1", mocap_port
+    # pipelined or serial, as the simulator runs (its ready.json; pipelined by default)
+    links["tk3"]["lockstep_pipelined"] = ready.get("actuation_delay_ticks", 1) == 1
     # The SDK's packet timeout runs on the wall clock, and the simulator may be descheduled
     # between a request and its answer: a generous timeout keeps lockstep runs reproducible
     # (a timed-out read would be a missing arm sample in one run and not in another).

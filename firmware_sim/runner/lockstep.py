@@ -2,26 +2,37 @@
 
 Per tick k: send what the devices have for step k (MoCap datagrams, EC samples, tk3 C/B/M
 frames, and the tk3 ``I`` frame *last*); then wait, serving every link at once from the
-current state, until the host has sent one ``w`` (or ``q``) frame per ``I`` frame, and only
-then send tick k+1. With an IMU period of P µs the plant makes P / 1000 steps per ``I`` frame
+current state, until the host has acknowledged (with one ``w`` or ``q`` frame per ``I`` frame)
+tick k (serial) or tick k-1 (pipelined, below), and only then step and send tick k+1. With an IMU period of P µs the plant makes P / 1000 steps per ``I`` frame
 (whatever the board's schedule gives for other periods). While the IMU stream is off
 (start-up) the plant does not move: requests are served at the current time.
 
-Pipelining (``actuation_delay_ticks`` 1, the default): the plant steps k+1, and what the
-devices have for it is computed (not sent), right after tick k went out, while the host
-computes tick k; so the host's answer to tick k (its ``w``, and every request it made during
-that tick) takes effect from step k+2, and its requests during tick k are answered from the
-state of step k+1. A fixed one-tick actuation delay (1 ms at 1 kHz), the same at every tick:
-the run stays reproducible for a seed, and the two processes use the two cores at once. With
-0 the loop is serial: step k+1 waits for the host's answer to tick k.
+Pipelining (``actuation_delay_ticks`` 1, the default): two ticks in flight. The plant steps
+k+1 and sends tick k+1 as soon as the host has acknowledged tick k-1, while the host
+computes tick k; the host, for its part, acknowledges tick k only once it has read what the
+devices sent for tick k+1 (the daemon's ``fc_ack`` task, between the device links and the
+arm link), so it never reads data of a later tick early. The host's answer to tick k (its
+``w``) takes effect from step k+2, and its requests during tick k (written after its
+acknowledgement of tick k-1) are answered from the state of step k+1. A fixed one-tick
+actuation delay (1 ms at 1 kHz), the same at every tick: the run stays reproducible for a
+seed, the two processes use the two cores at once, and neither waits for the other's
+wake-up on a pseudo-terminal (~75 us each way on a two-core VM: with one tick in flight
+those hand-offs, and the plant's step, were on the critical path of every tick). With 0 the
+loop is serial: step k+1 waits for the host's answer to tick k.
 
 What "the host has finished tick k" means, exactly: the host bytes on tk3 up to and including
 the acknowledging ``w`` are handled at tick k; bytes after it in the same read are held and
-handled at k+1. When the ``w`` arrives the other links are read once more (a direct read also
-flushes what the kernel still holds between a pty's two sides), so that everything the host
-wrote before its ``w`` is handled at k. A host that writes to other links after its ``w`` and
-before reading ``I`` of k+1 may see those requests handled at k or k+1: not reproducible.
-Nothing of tick k+1 is sent before the acknowledgement of tick k, whatever the delay.
+handled at k+1. Serial: when the ``w`` arrives the other links are read once more (a direct
+read also flushes what the kernel still holds between a pty's two sides), so that everything
+the host wrote before its ``w`` is handled at k. Pipelined: the host goes on to tick k+1 at
+once, so host bytes on another link are handled after every acknowledgement written before
+them (tk3 is read directly first, and a settled acknowledgement steps the plant before they
+are served); a request the host waits for the answer of before acknowledging (the arm's
+sync read after its sync write) is therefore always answered from the same step. A host
+that writes to another link without waiting for an answer and then acknowledges may see
+that request handled at k or k+1: not reproducible (the daemon does so only while the IMU
+stream is off, at start-up, or when a link re-opens after a fault).
+Nothing of tick k+2 is sent before the acknowledgement of tick k, whatever the delay.
 
 Silent ticks: when a fault holds or drops the ``I`` frame, nothing will acknowledge the tick;
 the plant then runs at the wall-clock rate of the IMU stream (commands applied as they come)
@@ -52,14 +63,14 @@ class LockstepLoop:
         self.delay_ticks = session.opts.actuation_delay_ticks
         if self.delay_ticks not in (0, 1):
             raise ValueError("actuation_delay_ticks must be 0 or 1")
-        self._held = None  # (emission, time) of the step computed ahead, not sent yet
+        self.window = 1 + self.delay_ticks  # ticks sent and not yet acknowledged, at most
 
     def run(self) -> None:
         s = self.s
         while s.stop_reason is None:
             if (
-                self.owed == 0
-                and (self._held is not None or self._stream_on())
+                self.owed < self.window
+                and self._stream_on()
                 and (self._pace_deadline is None or time.monotonic() >= self._pace_deadline)
             ):
                 if self._advance():
@@ -73,23 +84,20 @@ class LockstepLoop:
         return s.tk3.opened and s.board.stream_period_us("I") > 0
 
     def _finish_last_tick(self) -> None:
-        """``--duration`` reached: let the host read and acknowledge the last tick (closing
-        the pty at once could discard what it has not read yet), for at most a second."""
+        """``--duration`` reached: let the host read the last tick (closing the pty at once
+        could discard what it has not read yet), for at most a second: serial, until it
+        acknowledged it; pipelined, until it acknowledged the one before (which it does once
+        it has read the last)."""
         s = self.s
         t_end = time.monotonic() + FINAL_ACK_TIMEOUT_S
-        while self.owed and s.stop_reason is None and time.monotonic() < t_end:
+        while self.owed >= self.window and s.stop_reason is None and time.monotonic() < t_end:
             self._serve_once(max(0.0, t_end - time.monotonic()))
 
     def _advance(self) -> bool:
-        """Send the next tick (the step computed ahead, or a step now), then compute the one
-        after it when pipelining. True once the tick sent reaches ``--duration``."""
+        """Step the plant and send the tick. True once the tick sent reaches ``--duration``."""
         s = self.s
-        if self._held is not None:
-            em, t_s = self._held
-            self._held = None
-        else:
-            em = s.compute_step()
-            t_s = s.plant.t_s
+        em = s.compute_step()
+        t_s = s.plant.t_s
         s.emit(em)
         self.owed += em.imu_sent
         if em.imu_made and not em.imu_sent:
@@ -103,8 +111,6 @@ class LockstepLoop:
             self._pace_deadline = None
         if s.duration_reached(t_s):
             return True
-        if self.delay_ticks and self._stream_on():
-            self._held = (s.compute_step(), s.plant.t_s)
         if self._pending:
             self._handle_tk3(b"")
         return False
@@ -116,24 +122,32 @@ class LockstepLoop:
         ready = s.select(timeout)
         if s.stop_reason is not None:
             return
+        if self.window == 1:
+            s.serve_others(ready)
+            if s.tk3_fd in ready:  # (registered once the host has opened it)
+                self._handle_tk3(s.read_tk3())
+            return
+        # pipelined: tk3 first, read even when not reported ready, so that an acknowledgement
+        # written before a request on another link steps the plant before the request is
+        # served (the others stay readable for the next round)
+        if s.tk3_fd is not None and self._handle_tk3(s.read_tk3()) and self._stream_on():
+            return
         s.serve_others(ready)
-        if s.tk3_fd in ready:  # (registered once the host has opened it)
-            self._handle_tk3(s.read_tk3())
 
-    def _handle_tk3(self, data: bytes) -> None:
-        """Feed host bytes frame by frame; stop after the acknowledgement that settles the
-        tick (the rest waits for the next one)."""
+    def _handle_tk3(self, data: bytes) -> bool:
+        """Feed host bytes frame by frame; stop after an acknowledgement that lets the plant
+        step (the rest waits for the next tick). True if one did."""
         s = self.s
         data = self._pending + data
         self._pending = b""
         if not data:
-            return
+            return False
         i = 0
         while i < len(data):
             j = data.find(b"$", i)
             if j < 0:
                 s.feed_tk3(data[i:])  # a partial frame: the board keeps it
-                return
+                return False
             acks = s.feed_tk3(data[i : j + 1])
             i = j + 1
             if not acks:
@@ -142,10 +156,12 @@ class LockstepLoop:
             settled = min(acks, self.owed)
             self.extra_acks += acks - settled
             self.owed -= settled
-            if settled and self.owed == 0:
+            if settled and self.owed < self.window:
                 self._pending = data[i:]
-                s.serve_others(None)  # what the host wrote before its w belongs to this tick
-                return
+                if self.window == 1:
+                    s.serve_others(None)  # what the host wrote before its w belongs to this tick
+                return True
+        return False
 
     def summary(self) -> str:
         return f"acks {self.acks}, extra acks {self.extra_acks}, silent ticks {self.silent_ticks}"

@@ -156,6 +156,9 @@ class Session:
             "scenario": self.scenario_name,
             "seed": self.seed,
             "dt_s": self.plant.dt_s,
+            # lockstep: 1 = pipelined (the host acknowledges tick k once it has read the
+            # device data of tick k+1, see runner/lockstep.py), 0 = serial
+            "actuation_delay_ticks": self.opts.actuation_delay_ticks,
             "serial": {
                 n: ("device" if getattr(self.opts, f"{n}_device") else "pty")
                 for n in ("tk3", "arm", "ec")

@@ -37,6 +37,13 @@ class ImuModelConfig:
     stale_s: float = positive(
         "s", 10.0, "no IMU sample for this long: IMU_STALE at a tick, restart at the next sample"
     )
+    covariance_every_n: int = param(
+        "-",
+        1,
+        20,
+        "the mean is predicted at every sample, the covariance (the unscented transform) over "
+        "every n samples at once: 1 = at every sample",
+    )
 
     def __post_init__(self) -> None:
         if self.dt_min_s >= self.dt_max_s:

@@ -29,6 +29,12 @@ class Tk3Section:
     imu_timeout_s: float = param("s", 0.01, 5, "no IMU for this long: IMU absent")
     min_rate_ratio: float = param("-", 0, 1, "a stream below this fraction of its rate fails")
     lockstep_timeout_s: float = param("s", 0.1, 120, "lockstep: no IMU for this long stops")
+    lockstep_pipelined: bool = param(
+        "-",
+        doc="lockstep: the simulator steps while the stack computes (firmware_sim "
+        "--actuation-delay-ticks 1, its default): each tick's tk3 bytes leave in the next "
+        "tick, from fc_ack; false for a serial simulator (0)",
+    )
 
 
 @dataclass(frozen=True)

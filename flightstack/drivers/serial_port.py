@@ -46,6 +46,7 @@ class SerialPort:
         self.losses = 0  # times the device vanished
         self.open_failures = 0
         self.last_error = ""
+        self._held: list[bytes] | None = None  # writes held back (hold_writes), in order
 
     @property
     def is_open(self) -> bool:
@@ -101,8 +102,29 @@ class SerialPort:
         self.bytes_rx += len(data)
         return data
 
+    def hold_writes(self) -> None:
+        """Keep what is written from now on until :meth:`release_writes` (lockstep SITL: the
+        tk3 link's acknowledgement of a tick leaves only once the next tick's device data are
+        read, see ``FcLink``)."""
+        if self._held is None:
+            self._held = []
+
+    def release_writes(self, keep_holding: bool = True) -> int:
+        """Write what was held, in one system call; go on holding unless told otherwise."""
+        held, self._held = self._held, [] if keep_holding else None
+        if not held:
+            return 0
+        return self._write(held[0] if len(held) == 1 else b"".join(held))
+
     def write(self, data: bytes) -> int:
-        """Write what the kernel takes now; the rest is dropped (a stale command is worthless)."""
+        """Write what the kernel takes now; the rest is dropped (a stale command is worthless).
+        While writes are held, keep it (and return its length)."""
+        if self._held is not None:
+            self._held.append(data)
+            return len(data)
+        return self._write(data)
+
+    def _write(self, data: bytes) -> int:
         if self._fd < 0:
             self.tx_dropped_bytes += len(data)
             return 0
@@ -128,6 +150,9 @@ class SerialPort:
         self._next_try_s = -math.inf  # the next poll_reopen tries at once
 
     def close(self) -> None:
+        if self._held:  # never written: counted as dropped (release them first to send them)
+            self.tx_dropped_bytes += sum(map(len, self._held))
+            self._held.clear()
         if self._ser is not None:
             with contextlib.suppress(serial.SerialException, OSError):
                 self._ser.close()

@@ -121,15 +121,22 @@ class Tk3Link:
     # --- per tick ----------------------------------------------------------------------------
 
     def poll(self, now_s: float) -> Tk3Batch:
-        batch = Tk3Batch()
+        return self.dispatch(self.read_frames(now_s), now_s)
+
+    def read_frames(self, now_s: float) -> list[bytes]:
+        """The frames (bodies) that arrived, not decoded yet (re-opens a vanished port)."""
         if not self.port.is_open:
             if self.port.poll_reopen(now_s):
                 self._on_connected(now_s)
-            return batch
+            return []
         data = self.port.read()
-        if not data:
+        return self.parser.feed(data) if data else []
+
+    def dispatch(self, bodies: list[bytes], now_s: float) -> Tk3Batch:
+        """Decode and stamp frames read together by ``now_s`` (:meth:`read_frames`)."""
+        batch = Tk3Batch()
+        if not bodies:
             return batch
-        bodies = self.parser.feed(data)
         if len(bodies) == 1:
             self._dispatch(bodies[0], now_s, now_s, batch)
         else:
@@ -239,6 +246,7 @@ class Tk3Link:
 
     def close(self) -> None:
         if self.port.is_open:
+            self.port.release_writes(keep_holding=False)  # what a pipelined lockstep held
             self.port.write(tk3.encode_stop())
         self.port.close()
 

@@ -46,6 +46,7 @@ filterpy's unscented transform of the same points).
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import numpy as np
@@ -414,6 +415,43 @@ class ImuProcess:
         )
         return self.X_T
 
+    def propagate_mean(self, x: np.ndarray, gyro_R, acc_R, dt_s: float) -> None:
+        """The nominal state alone over ``dt_s``, in place: the central sigma point of
+        :meth:`propagate_T` (the same model, in plain floats, ~5 us), for the steps whose
+        covariance is not propagated (``estimation.imu.covariance_every_n``)."""
+        px, py, pz, vx, vy, vz, w, i, j, k, bgx, bgy, bgz, bax, bay, baz = x.tolist()
+        gx, gy, gz = gyro_R
+        fx, fy, fz = acc_R[0] - bax, acc_R[1] - bay, acc_R[2] - baz
+        # dq = exp(h), h the half rotation increment (unit quaternion of the step's rotation)
+        h = 0.5 * dt_s
+        hx, hy, hz = (gx - bgx) * h, (gy - bgy) * h, (gz - bgz) * h
+        th = math.sqrt(hx * hx + hy * hy + hz * hz)
+        sn = math.sin(th) / max(th, 0.5 * _EPS_NORM)
+        dw, dx, dy, dz = math.cos(th), sn * hx, sn * hy, sn * hz
+        # g = f + R(dq) f: the specific force at both ends of the step, in R at its start
+        r = _rot_floats(dw, dx, dy, dz)
+        ax = fx + r[0] * fx + r[1] * fy + r[2] * fz
+        ay = fy + r[3] * fx + r[4] * fy + r[5] * fz
+        az = fz + r[6] * fx + r[7] * fy + r[8] * fz
+        q = _rot_floats(w, i, j, k)
+        gwx = q[0] * ax + q[1] * ay + q[2] * az  # R(q) g, in W
+        gwy = q[3] * ax + q[4] * ay + q[5] * az
+        gwz = q[6] * ax + q[7] * ay + q[8] * az
+        a, b = 0.25 * dt_s * dt_s, 0.5 * dt_s
+        gdt = _G_Z * dt_s
+        x[0:10] = (
+            px + dt_s * vx + a * gwx,
+            py + dt_s * vy + a * gwy,
+            pz + dt_s * vz + a * gwz + 0.5 * dt_s * gdt,
+            vx + b * gwx,
+            vy + b * gwy,
+            vz + b * gwz + gdt,
+            w * dw - i * dx - j * dy - k * dz,  # q * dq
+            w * dx + i * dw + j * dz - k * dy,
+            w * dy - i * dz + j * dw + k * dx,
+            w * dz + i * dy - j * dx + k * dw,
+        )
+
     def add_noise(self, P: np.ndarray, dt_s: float) -> None:
         """``P += Q(dt)`` in place (``Q`` kept for the last ``dt``: it is nearly always 1 ms)."""
         Qt = self._Qtmp
@@ -425,3 +463,12 @@ class ImuProcess:
             Qt += self._Q1
             Qt *= dt_s
         _add(P, Qt, P)
+
+
+def _rot_floats(w: float, i: float, j: float, k: float) -> tuple[float, ...]:
+    """The rotation matrix of a unit quaternion, row by row, as nine floats."""
+    return (
+        1 - 2 * (j * j + k * k), 2 * (i * j - w * k), 2 * (i * k + w * j),
+        2 * (i * j + w * k), 1 - 2 * (i * i + k * k), 2 * (j * k - w * i),
+        2 * (i * k - w * j), 2 * (j * k + w * i), 1 - 2 * (i * i + j * j),
+    )  # fmt: skip

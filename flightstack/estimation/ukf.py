@@ -52,6 +52,8 @@ class ErrorStateUkf:
         self._D_T = self._XC[:, m : m + n]
         self._mean = self._XC[:, m + n]
         self._X_T_T = self._X_T.T
+        self._x_start = np.zeros(L.N_NOMINAL)  # predict_interval's central point (scratch)
+        self._FP = np.empty((n, n))  # predict_mean's F P (scratch)
 
     def set_state(self, x: np.ndarray, P: np.ndarray) -> None:
         self.x[:] = x
@@ -67,6 +69,42 @@ class ErrorStateUkf:
             self.x, sigma.factor(self.P), sigma.gamma, gyro_R, acc_R, dt_s
         )
         # unscented transform of the errors (the bias rows pass through unchanged)
+        _dot(X, self._C, self._XC)
+        _dot(self._XG, self._X_T_T, self.P)
+        if transition:
+            self._regress_transition()
+        self.process.add_noise(self.P, dt_s)
+        self._fold_mean(self._mean)
+
+    def predict_mean(self, gyro_R, acc_R, dt_s: float, F_step: np.ndarray) -> None:
+        """The nominal state over ``dt_s`` (plain floats, the central sigma point's model),
+        and the covariance carried by a given linear transition, ``P = F P F^T + Q``: a step
+        inside an interval whose covariance :meth:`predict_interval` then propagates in
+        full (:mod:`.vehicle`)."""
+        self.process.propagate_mean(self.x, gyro_R, acc_R, dt_s)
+        P, tmp = self.P, self._FP
+        _dot(F_step, P, tmp)
+        _dot(tmp, F_step.T, P)
+        self.process.add_noise(P, dt_s)
+
+    def predict_interval(
+        self,
+        x0: np.ndarray,
+        P0: np.ndarray,
+        gyro_R,
+        acc_R,
+        dt_s: float,
+        transition: bool = False,
+    ) -> None:
+        """The covariance over an interval of ``dt_s`` from its start ``(x0, P0)`` with the
+        interval's mean IMU input, the mean already being at its end (:meth:`predict_mean`):
+        ``P`` (and ``F``, the interval's transition) from the unscented transform around
+        ``x0``, plus the interval's process noise; the transform's mean error (its
+        second-order shift from the central point) is folded into the nominal state."""
+        sigma = self.sigma
+        x_c = self._x_start
+        x_c[:] = x0  # propagated in place, then dropped: the mean is self.x
+        X = self.process.propagate_factor_T(x_c, sigma.factor(P0), sigma.gamma, gyro_R, acc_R, dt_s)
         _dot(X, self._C, self._XC)
         _dot(self._XG, self._X_T_T, self.P)
         if transition:

@@ -42,6 +42,8 @@ from .quat_batch import rot_into
 from .sigma import NotPositiveDefinite, SigmaPoints
 from .ukf import ErrorStateUkf
 
+_dot = np.dot  # called with positional outputs
+
 FUSED, GATED, TOO_LATE, OUT_OF_ORDER, INVALID, INITIALISED = range(6)
 
 
@@ -119,6 +121,20 @@ class VehicleEstimator:
             h.attitude_std_max_rad**2,
         )
         self._linear = mc.late_fusion == "linear"
+        # The covariance over every n samples at once (the mean at every sample); the
+        # reference late fusion (replay) re-predicts every stored sample in full: n = 1 there.
+        self._every = imu.covariance_every_n if self._linear else 1
+        n = L.N_ERROR
+        self._iv_x = np.zeros(L.N_NOMINAL)  # the interval's start: nominal state ...
+        self._iv_P = np.zeros((n, n))  # ... and covariance
+        self._iv_n = 0  # samples in the interval so far
+        self._iv_dt = 0.0
+        self._iv_u = (0.0,) * 6  # sum of the step inputs times their dt: gyro (3), acc (3)
+        self._eye = np.eye(n)
+        self._eye.flags.writeable = False
+        self._A = np.zeros((n, n))  # (F - I) / T of the last interval: the error dynamics
+        self._F_step = np.eye(n)  # I + A dt: the transition of one step inside an interval
+        self._G, self._G_tmp = np.eye(n), np.eye(n)  # product of an interval's F_step so far
         self._limits = SimpleNamespace(  # what flag_bits reads at 1 kHz, looked up once
             imu_stale_s=imu.stale_s,
             mocap_stale_s=mc.stale_s,
@@ -191,16 +207,72 @@ class VehicleEstimator:
                 return
 
     def _predict(self, t_s: float, dt: float) -> bool:
+        ukf = self.ukf
+        F = ukf.F
         try:
-            self.ukf.predict(self._u_gyro, self._u_acc, dt, transition=self._linear)
+            if self._every == 1:
+                ukf.predict(self._u_gyro, self._u_acc, dt, transition=self._linear)
+            else:
+                F = self._predict_in_interval(dt)
         except NotPositiveDefinite:
             self._reset("covariance not positive definite")
             return False
         if not self._finite():
             self._reset("non-finite state")
             return False
-        self.history.push(t_s, self.ukf.x, self.ukf.P, self.ukf.F, self._u_gyro, self._u_acc, dt)
+        self.history.push(t_s, ukf.x, ukf.P, F, self._u_gyro, self._u_acc, dt)
         return True
+
+    def _predict_in_interval(self, dt: float) -> np.ndarray:
+        """``covariance_every_n`` > 1: the mean over this step, the covariance by the
+        linear transition ``F = I + A dt`` of the last interval's error dynamics; at the
+        interval's last step, the covariance over the whole interval from its start, by the
+        unscented transform with the interval's mean input, and ``A`` regressed from it.
+        Returns the step's transition, which the late fusion carries corrections with: over
+        an interval their product is the unscented one (the last step's is
+        ``F_interval G^-1``, ``G`` the product of the others), so that a correction carried
+        across an interval's end meets the covariance the transform made there.
+
+        A pose fused, a reset or a re-opened covariance starts a new interval
+        (:meth:`_start_interval`), so the interval's start always holds what they did.
+        Against a 1 kHz covariance (tests/estimation/test_decimated.py): the same errors
+        when the poses are captured at interval ends, a few tenths of a millimetre apart
+        during the first convergence otherwise.
+        """
+        g, a = self._u_gyro, self._u_acc
+        F = self._F_step
+        np.multiply(self._A, dt, out=F)
+        F += self._eye
+        self.ukf.predict_mean(g, a, dt, F)
+        ug0, ug1, ug2, ua0, ua1, ua2 = self._iv_u
+        self._iv_u = (
+            ug0 + g[0] * dt, ug1 + g[1] * dt, ug2 + g[2] * dt,
+            ua0 + a[0] * dt, ua1 + a[1] * dt, ua2 + a[2] * dt,
+        )  # fmt: skip
+        self._iv_dt += dt
+        self._iv_n += 1
+        if self._iv_n < self._every:
+            _dot(F, self._G, self._G_tmp)  # G = F G: the interval's transition so far
+            self._G, self._G_tmp = self._G_tmp, self._G
+            return F
+        T = self._iv_dt
+        u = [v / T for v in self._iv_u]
+        ukf = self.ukf
+        ukf.predict_interval(self._iv_x, self._iv_P, u[0:3], u[3:6], T, transition=True)
+        np.subtract(ukf.F, self._eye, out=self._A)
+        self._A *= 1.0 / T
+        _dot(ukf.F, np.linalg.inv(self._G), F)  # this step's share of the interval's transition
+        self._start_interval()
+        return F
+
+    def _start_interval(self) -> None:
+        """The covariance's next interval starts from the current state."""
+        self._iv_x[:] = self.ukf.x
+        self._iv_P[:] = self.ukf.P
+        self._G[:] = self._eye
+        self._iv_n = 0
+        self._iv_dt = 0.0
+        self._iv_u = (0.0,) * 6
 
     def _take_sample(self, t_s: float, gyro_R: list[float], acc_R: list[float]) -> None:
         self.t_s = t_s
@@ -282,6 +354,7 @@ class VehicleEstimator:
             )
         h = self.history.slot(self.history.head)
         self.ukf.set_state(self.history.x[h], self.history.P[h])
+        self._start_interval()
         if not self._finite():
             self._reset("non-finite state after an update")
             return INVALID
@@ -310,6 +383,7 @@ class VehicleEstimator:
         P = self.history.P[idx]
         P[:, k, k] = np.maximum(P[:, k, k], var0)
         self.history.P[idx] = P
+        self._start_interval()
         self.counters.reopened += 1
 
     # ---- initialisation and reset ----------------------------------------------------------
@@ -328,6 +402,7 @@ class VehicleEstimator:
         P0[0:3, 0:3] += np.eye(3) * (self.cfg.init.velocity_std_m_s * age) ** 2
         self.ukf.set_state(x, P0)
         self.ukf.F[:] = np.eye(L.N_ERROR)
+        self._start_interval()
         self.t_s = t0
         self.history.clear()
         self.history.push(t0, self.ukf.x, self.ukf.P, self.ukf.F, self._gyro_l, self._acc_l, 0.0)

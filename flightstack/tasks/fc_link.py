@@ -4,9 +4,18 @@ Two tasks share one :class:`FcLink`: ``fc_rx`` runs first in the tick (parse, st
 ``imu``, ``motors/state``, ``battery``) and ``fc_tx`` runs last (the ``w`` command from this
 tick's ``motors/cmd``, and the start/ramp/stop sequencer), so a command leaves in the tick it
 was computed in. In lockstep SITL the link is also the clock: :meth:`FcLink.wait_for_tick`
-blocks until the board's next ``I`` frame, and ``fc_tx`` sends exactly one ``w`` per tick (all
-zero while the motors are stopped, which the board ignores) as the acknowledgement that lets
-the simulator step.
+blocks until the board's next ``I`` frame (and takes the frames up to it: one ``I`` frame per
+tick), and ``fc_tx`` writes exactly one ``w`` per tick (all zero while the motors are
+stopped, which the board ignores) as the acknowledgement that lets the simulator step.
+
+Pipelined lockstep (``links.tk3.lockstep_pipelined``, the simulator's default): the simulator
+sends tick k+1 once tick k-1 is acknowledged, and steps while the stack computes tick k. So
+that the stack never reads a later tick's device data early, what ``fc_tx`` writes in tick k
+is held and leaves in tick k+1, from the third task of this file, ``fc_ack``, which runs
+after the links that read devices (``fc_rx``, ``mocap_link``, ``ec_link``) and before the one
+that makes requests (``arm_link``, whose answers come from the step the acknowledgement
+lets the simulator make). The command still takes effect at the same step as before (two
+after the tick it answers: firmware_sim/runner/lockstep.py).
 """
 
 from __future__ import annotations
@@ -14,6 +23,7 @@ from __future__ import annotations
 import math
 import select
 import time
+from collections import deque
 
 from ..config.links import LinksConfig, Tk3Section
 from ..core.executive import Task, TaskBus, TaskTiming
@@ -59,7 +69,9 @@ class FcLink:
             )
         )
         self.imu_period_s = 1.0 / section.imu_rate_hz
+        self.pipelined = lockstep and section.lockstep_pipelined
         self._pending = Tk3Batch()
+        self._frames: deque[bytes] = deque()  # lockstep: read, not yet given to a tick
         self._n_imu = 0
         self.opened = False
 
@@ -87,10 +99,28 @@ class FcLink:
             fd = self.link.port.fileno()
             if fd >= 0:
                 select.select([fd], [], [], min(left, 0.05))
-            self._merge(self.link.poll(now_s))
+            if self.lockstep:
+                self._read_frames(now_s)
+            else:
+                self._merge(self.link.poll(now_s))
         version, _ = tk3.check_identification(self.link.device)
         self.opened = True
+        if self.pipelined:
+            self.link.port.hold_writes()
         return version
+
+    def _read_frames(self, now_s: float) -> None:
+        """Lockstep: keep the stream frames for the ticks they belong to; the board's text
+        answers (its identification) are taken at once."""
+        for body in self.link.read_frames(now_s):
+            if body[0] in _STREAM_KINDS:
+                self._frames.append(body)
+            else:
+                self._merge(self.link.dispatch([body], now_s))
+
+    def ack(self) -> None:
+        """Pipelined lockstep: send what ``fc_tx`` wrote in the previous tick (``fc_ack``)."""
+        self.link.port.release_writes()
 
     # ---- lockstep clock ---------------------------------------------------------------------
 
@@ -101,21 +131,31 @@ class FcLink:
         # select, then read: the frame of the next tick is usually still on its way when the
         # tick ends, and a read that finds nothing costs as much as the select (a pty system
         # call is ~15 us of CPU here), so the select comes first.
-        while not self._pending.imu:
+        frames = self._frames
+        while (n := _through_first_imu(frames)) == 0:
             if not self.link.port.is_open:  # in lockstep a hang-up is the simulator's end
                 raise LockstepTimeout(f"the simulator closed {self.section.device}")
             left = deadline - time.monotonic()
             if left <= 0:
+                hint = (
+                    " (links.tk3.lockstep_pipelined is true: is the simulator serial, "
+                    "--actuation-delay-ticks 0?)"
+                    if self.pipelined
+                    else ""
+                )
                 raise LockstepTimeout(
                     f"no IMU frame from {self.section.device} "
-                    f"for {self.section.lockstep_timeout_s} s"
+                    f"for {self.section.lockstep_timeout_s} s{hint}"
                 )
             try:
                 select.select([self.link.port.fileno()], [], [], min(left, 0.5))
-            except (OSError, ValueError):  # closed under us: the next poll tells
+            except (OSError, ValueError):  # closed under us: the next read tells
                 time.sleep(0.001)
-            self._merge(self.link.poll(t_expected))
-        self._n_imu += len(self._pending.imu)
+            self._read_frames(t_expected)
+        # the frames of this tick: those up to and including its I frame (a pipelined
+        # simulator may already have sent the next tick's behind it)
+        self._merge(self.link.dispatch([frames.popleft() for _ in range(n)], t_expected))
+        self._n_imu += 1
         return t_expected
 
     def _merge(self, b: Tk3Batch) -> None:
@@ -131,6 +171,17 @@ class FcLink:
             self._merge(self.link.poll(now_s))
         out, self._pending = self._pending, Tk3Batch()
         return out
+
+
+_STREAM_KINDS = frozenset(b"IMBC")  # the board's stream frames (the rest: text answers)
+
+
+def _through_first_imu(frames: deque[bytes]) -> int:
+    """How many frames up to and including the first ``I`` frame (0: none yet)."""
+    for i, body in enumerate(frames):
+        if body[0] == 0x49:
+            return i + 1
+    return 0
 
 
 class FcRxTask(Task):
@@ -250,3 +301,21 @@ class FcTxTask(Task):
         out = link.tick(t_s)
         if self.fc.lockstep and not out.send_velocity:
             link.port.write(self._zero_w)  # the simulator's "tick done"
+
+
+class FcAckTask(Task):
+    """Pipelined lockstep SITL: sends what ``fc_tx`` wrote in the previous tick (its ``w``, the
+    acknowledgement that lets the simulator step) once this tick's device data are read; it
+    must run after the links that read devices and before ``arm_link`` (checked when the
+    daemon is built). On the robot, and in serial lockstep, it does nothing."""
+
+    inputs = ()
+    outputs = ()
+
+    def __init__(self, timing: TaskTiming, fc: FcLink):
+        super().__init__(timing, "fc_ack")
+        self.fc = fc
+
+    def step(self, t_s: float) -> None:
+        if self.fc.pipelined:
+            self.fc.ack()

@@ -66,6 +66,8 @@ def run_task(late_fusion: str = "linear", seed: int = 71) -> dict[str, np.ndarra
     model = build_model(load_robot(ROOT / "config" / "robot" / "othex.yaml"))
     cfg = load_config()
     cfg = dataclasses.replace(cfg, mocap=dataclasses.replace(cfg.mocap, late_fusion=late_fusion))
+    # the reference predates the interval covariance (test_decimated.py): every sample here
+    cfg = dataclasses.replace(cfg, imu=dataclasses.replace(cfg.imu, covariance_every_n=1))
     truth, at, gyro, acc, vf, tracked, ef, skip = _faulty_data(model, seed)
     bus = InMemoryBus()
     task = UkfTask(TaskTiming(1000.0, 1000.0, 10), model, cfg)

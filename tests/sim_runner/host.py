@@ -187,9 +187,25 @@ class Tk3Host:
         self.ser = serial.Serial(path, 500000, timeout=5.0)
         self.deframer = Tk3Deframer()
         self.frames: list[bytes] = []
+        self.held: list[bytes] | None = None  # pipelined lockstep: sends kept for later
 
     def send(self, data: bytes) -> None:
-        self.ser.write(data)
+        if self.held is not None:
+            self.held.append(data)
+        else:
+            self.ser.write(data)
+
+    def release(self) -> None:
+        """Write what was held (the previous tick's sends, its ``w`` last)."""
+        if self.held:
+            self.ser.write(b"".join(self.held))
+            self.held.clear()
+
+    def peek(self) -> list[bytes]:
+        """Read what is waiting into the frame queue (for a later read) and return it."""
+        if self.ser.in_waiting:
+            self.frames += self.deframer.feed(self.ser.read(self.ser.in_waiting))
+        return list(self.frames)
 
     def read_until_imu(self) -> list[bytes]:
         """Frames up to and including the next I frame."""
@@ -207,6 +223,8 @@ class Tk3Host:
             self.frames = self.deframer.feed(data)
 
     def close(self) -> None:
+        with contextlib.suppress(serial.SerialException, OSError):  # the simulator may be gone
+            self.release()
         self.ser.close()
 
 
@@ -214,7 +232,11 @@ class Host:
     """Every link of a running simulator, driven tick by tick like a lockstep host.
 
     ``tick()`` reads tk3 up to the next ``I`` frame, then whatever the EC and MoCap links
-    hold (all of it was sent before that ``I`` frame); ``ack()`` sends the tick's ``w``."""
+    hold (all of it was sent before that ``I`` frame); ``ack()`` sends the tick's ``w``.
+    Against a pipelined simulator (the default, firmware_sim/runner/lockstep.py) the host
+    keeps to its contract as the daemon does: from the first ``tick()`` on, what it sends on
+    tk3 in a tick (its ``w`` included) leaves in the next ``tick()``, once that tick's device
+    data are read."""
 
     def __init__(self, ready: dict, mocap_sock: socket.socket) -> None:
         import tty
@@ -226,6 +248,7 @@ class Host:
         self.mocap = mocap_sock
         self._ec_buf = b""
         self.ec_seq = 0
+        self.pipelined = ready["mode"] == "lockstep" and ready["actuation_delay_ticks"] == 1
 
     def start_streams(self, imu_us: int = 1000, motor_us: int = 10000, bat_us: int = 100000):
         self.tk3.send(period(b"m", motor_us) + period(b"b", bat_us) + period(b"i", imu_us))
@@ -259,7 +282,11 @@ class Host:
 
     def tick(self) -> tuple[list[bytes], list, list[bytes]]:
         frames = self.tk3.read_until_imu()
-        return frames, self.ec_read(), self.mocap_read()
+        got = frames, self.ec_read(), self.mocap_read()
+        if self.pipelined:
+            self.tk3.release()
+            self.tk3.held = [] if self.tk3.held is None else self.tk3.held
+        return got
 
     def ack(self) -> None:
         self.tk3.send(W_ZERO)

@@ -1,5 +1,5 @@
 """``python -m firmware_sim run`` in lockstep against a small host on every link: one IMU
-frame per tick, everything of tick k before its IMU frame, plant time frozen until the ``w``."""
+frame per tick, everything of tick k before its IMU frame, tick k+2 held until the ``w`` of k."""
 
 from __future__ import annotations
 
@@ -62,10 +62,10 @@ def test_lockstep_links_against_a_host(start_sim) -> None:
             mocap.append(f)
         if n % 100 == 50:
             positions.append(arm.positions())  # answered at once, inside the tick
-        if n == HOLD_AT:  # the host dawdles: the plant must wait for its w
+        if n == HOLD_AT:  # the host dawdles: the plant sends the next tick, then waits
             time.sleep(0.15)
-            assert host.tk3.ser.in_waiting == 0
-            assert host.ec_read() == [] and host.mocap_read() == []
+            ahead = host.tk3.peek()
+            assert sum(f[:1] == b"I" for f in ahead) == 1 and ahead[-1][:1] == b"I"
         host.ack()
 
     assert all((b - a) % 256 == 1 for a, b in itertools.pairwise(seqs))

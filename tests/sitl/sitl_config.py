@@ -6,7 +6,7 @@ from dataclasses import replace
 
 from flightstack.config.stack import StackConfig
 
-LINK_TASKS = ("fc_rx", "fc_tx", "mocap_link", "ec_link", "arm_link")
+LINK_TASKS = ("fc_rx", "fc_tx", "fc_ack", "mocap_link", "ec_link", "arm_link")
 
 
 def links_only(cfg: StackConfig) -> StackConfig:

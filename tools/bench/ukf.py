@@ -3,7 +3,9 @@
 stock ``UnscentedKalmanFilter.predict`` on the same 15-D model in the same run; cost of a
 MoCap update 5 ms late and 100 ms late (linear carry, the default, and full replay); mean
 cost of a ``ukf`` task tick with a 100 Hz MoCap at both latencies (wall and CPU time, and
-against the stock prediction: a whole tick in a fraction of one filterpy predict).
+against the stock prediction: a whole tick in a fraction of one filterpy predict), and in the
+same run the tick with the covariance at every sample (``estimation.imu.covariance_every_n``
+1, the baseline of the interval covariance of config/stack.yaml).
 
 Usage: python tools/bench/ukf.py [--steps N] [--updates N]
 """
@@ -207,7 +209,14 @@ def main() -> None:
     upd5 = bench_update(cfg, 0.005, args.updates)
     upd100 = bench_update(cfg, 0.1, args.updates)
     upd100_replay = bench_update(replay, 0.1, max(args.updates // 4, 10), blocks=1)
-    ticks5 = [bench_task_tick(cfg, 0.005, 2.0) for _ in range(3)]
+    # the covariance at every sample, in the same run (interleaved): the interval
+    # covariance's baseline (estimation.imu.covariance_every_n, config/stack.yaml)
+    every = dataclasses.replace(cfg, imu=dataclasses.replace(cfg.imu, covariance_every_n=1))
+    ticks5, ticks5_every = [], []
+    for _ in range(3):
+        ticks5.append(bench_task_tick(cfg, 0.005, 2.0))
+        ticks5_every.append(bench_task_tick(every, 0.005, 2.0))
+    tick5_every_cpu = min(c for _, c in ticks5_every)
     ticks100 = [bench_task_tick(cfg, 0.1, 2.0) for _ in range(2)]
     tick5, tick5_cpu = min(w for w, _ in ticks5), min(c for _, c in ticks5)
     tick100, tick100_cpu = min(w for w, _ in ticks100), min(c for _, c in ticks100)
@@ -229,6 +238,10 @@ def main() -> None:
         ("ukf task tick, MoCap 100 Hz 100 ms late, mean", tick100, "us"),
         ("ukf task tick, MoCap 100 Hz 100 ms late, mean CPU time", tick100_cpu, "us"),
         ("ukf task tick (5 ms late, CPU) / one stock filterpy predict", tick5_cpu / stock_med, "x"),
+        (f"ukf task tick, covariance every sample (not every {cfg.imu.covariance_every_n}), "
+         "mean CPU time", tick5_every_cpu, "us"),
+        ("ukf task tick CPU, interval covariance / every sample", tick5_cpu / tick5_every_cpu,
+         "x"),
     ]  # fmt: skip
     result = {
         "predict_us": predict_med,
@@ -245,6 +258,9 @@ def main() -> None:
         "late_update_replay_us": float(np.median(upd100_replay)),
         "task_tick_mean_us": tick5,
         "task_tick_cpu_mean_us": tick5_cpu,
+        "covariance_every_n": cfg.imu.covariance_every_n,
+        "task_tick_every_sample_cpu_mean_us": tick5_every_cpu,
+        "task_tick_cpu_vs_every_sample": tick5_cpu / tick5_every_cpu,
         "task_tick_late100_mean_us": tick100,
         "task_tick_late100_cpu_mean_us": tick100_cpu,
         "task_tick_cpu_vs_stock_predict": tick5_cpu / stock_med,
