@@ -1,6 +1,12 @@
 """State estimation (pure): a 1 kHz error-state UKF fusing the IMU with late MoCap poses, and
 the end-effector estimate with the arm's elastic deflection.
 
+The mean is predicted at every IMU sample; the covariance by the unscented transform over
+every ``estimation.imu.covariance_every_n`` samples at once (5: 200 Hz), linearly in between
+(:meth:`.vehicle.VehicleEstimator._predict_in_interval`): the same estimates as the transform
+at every sample to a few micrometres (tests/estimation/test_decimated.py), for ~0.7 of the
+task's cost (tools/bench/ukf.py).
+
 Modules, one job each:
 
 - :mod:`.layout` the nominal (16) and error (15) state layouts;

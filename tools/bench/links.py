@@ -28,7 +28,7 @@ from _common import report
 from flightstack.app import build_daemon
 from flightstack.config.stack import load_stack
 
-LINK_TASKS = ("fc_rx", "mocap_link", "ec_link", "arm_link", "fc_tx")
+LINK_TASKS = ("fc_rx", "mocap_link", "ec_link", "fc_ack", "arm_link", "fc_tx")
 
 
 def port(kind: int) -> int:
