@@ -3,9 +3,10 @@
 Per tick k: send what the devices have for step k (MoCap datagrams, EC samples, tk3 C/B/M
 frames, and the tk3 ``I`` frame *last*); then wait, serving every link at once from the
 current state, until the host has acknowledged (with one ``w`` or ``q`` frame per ``I`` frame)
-tick k (serial) or tick k-1 (pipelined, below), and only then step and send tick k+1. With an IMU period of P µs the plant makes P / 1000 steps per ``I`` frame
-(whatever the board's schedule gives for other periods). While the IMU stream is off
-(start-up) the plant does not move: requests are served at the current time.
+tick k (serial) or tick k-1 (pipelined, below), and only then step and send tick k+1.
+With an IMU period of P µs the plant makes P / 1000 steps per ``I`` frame (whatever the
+board's schedule gives for other periods). While the IMU stream is off (start-up) the plant
+does not move: requests are served at the current time.
 
 Pipelining (``actuation_delay_ticks`` 1, the default): two ticks in flight. The plant steps
 k+1 and sends tick k+1 as soon as the host has acknowledged tick k-1, while the host

@@ -128,10 +128,13 @@ class FcLink:
         """Block until the IMU frame of the next tick has arrived; its time is the tick's."""
         t_expected = self._n_imu * self.imu_period_s
         deadline = time.monotonic() + self.section.lockstep_timeout_s
-        # select, then read: the frame of the next tick is usually still on its way when the
-        # tick ends, and a read that finds nothing costs as much as the select (a pty system
-        # call is ~15 us of CPU here), so the select comes first.
+        # select, then read: in serial lockstep the frame of the next tick is usually still
+        # on its way when the tick ends, and a read that finds nothing costs as much as the
+        # select (a pty system call is ~15 us of CPU here), so the select comes first.
         frames = self._frames
+        if self.pipelined and not _through_first_imu(frames):
+            # pipelined, the simulator usually sent this tick during the last one: read first
+            self._read_frames(t_expected)
         while (n := _through_first_imu(frames)) == 0:
             if not self.link.port.is_open:  # in lockstep a hang-up is the simulator's end
                 raise LockstepTimeout(f"the simulator closed {self.section.device}")

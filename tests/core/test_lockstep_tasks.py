@@ -36,7 +36,7 @@ def test_a_missing_fc_ack_is_refused(cfg) -> None:
 
 @pytest.mark.parametrize(("name", "order"), [("fc_ack", 0), ("fc_ack", 50), ("ec_link", 60)])
 def test_an_fc_ack_out_of_place_is_refused(cfg, name: str, order: int) -> None:
-    with pytest.raises(WiringError, match="tasks.fc_ack.order"):
+    with pytest.raises(WiringError, match=r"tasks\.fc_ack\.order"):
         check_lockstep_tasks(_with_order(cfg, name, order))
 
 

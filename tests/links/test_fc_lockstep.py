@@ -7,8 +7,8 @@ from __future__ import annotations
 import select
 import struct
 import time
-from pathlib import Path
 from dataclasses import replace
+from pathlib import Path
 
 from firmware_sim.devices.ports import PtyPort
 from flightstack.config.stack import load_stack
