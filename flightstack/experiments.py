@@ -798,7 +798,13 @@ def make_parser() -> argparse.ArgumentParser:
         "experiments.md (mean/worst, acceptance, the paper's claims) and experiments.json.",
     )
     p.add_argument("--seeds", type=int, default=3, help="seeds per experiment (default 3)")
-    p.add_argument("--jobs", type=int, default=2, help="runs at a time (2 processes each)")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="runs at a time (default 1: a run is 2 processes, pipelined on 2 cores; its speed "
+        "figures, the real-time factor and the stack's CPU, are a run's own only alone)",
+    )
     p.add_argument("--out", type=Path, default=None, help="default runs/experiments-<time>")
     p.add_argument("--only", default=None, help=f"comma-separated: {', '.join(EXPERIMENTS)}")
     p.add_argument("--config", type=Path, default=Path("config/stack.yaml"), help="base stack")
