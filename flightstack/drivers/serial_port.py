@@ -110,7 +110,10 @@ class SerialPort:
             self._held = []
 
     def release_writes(self, keep_holding: bool = True) -> int:
-        """Write what was held, in one system call; go on holding unless told otherwise."""
+        """Write what was held, in one system call; go on holding unless told otherwise
+        (a port that holds nothing is left as it is)."""
+        if self._held is None:
+            return 0
         held, self._held = self._held, [] if keep_holding else None
         if not held:
             return 0

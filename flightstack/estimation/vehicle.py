@@ -235,9 +235,9 @@ class VehicleEstimator:
 
         A pose fused, a reset or a re-opened covariance starts a new interval
         (:meth:`_start_interval`), so the interval's start always holds what they did.
-        Against a 1 kHz covariance (tests/estimation/test_decimated.py): the same errors
-        when the poses are captured at interval ends, a few tenths of a millimetre apart
-        during the first convergence otherwise.
+        Against the covariance at every sample (tests/estimation/test_decimated.py): the
+        same errors to 5 %, the estimates within 0.1 mm during the first convergence and
+        micrometres after.
         """
         g, a = self._u_gyro, self._u_acc
         F = self._F_step
