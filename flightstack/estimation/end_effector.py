@@ -47,7 +47,7 @@ from ..config.estimation import EndEffectorConfig
 from ..model import arm
 from ..model.robot_model import RobotModel
 from .health import Flag
-from .quat_batch import rot_rows_to_quat
+from .quat_batch import quat_to_rot_rows, rot_rows_to_quat
 
 FUSED, GATED, NO_ARM, NO_VEHICLE, INVALID = range(5)
 
@@ -215,7 +215,7 @@ class EndEffectorEstimator:
         cfg = self.cfg
         X = x_vehicle.tolist()
         q_WR = X[6:10]
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rot(q_WR)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = quat_to_rot_rows(q_WR)
         ex, ey, ez = (a - b for a, b in zip(p_meas, X[0:3], strict=True))
         y_d = (  # R_W_R^T (p_W_E - p_W_R) - p_R_E
             r00 * ex + r10 * ey + r20 * ez - px,
@@ -297,7 +297,7 @@ class EndEffectorEstimator:
         dx, dy, dz = self.d_R
         rx, ry, rz = px + tvx * h + dx, py + tvy * h + dy, pz + tvz * h + dz
         q_WR = X[6:10]
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rot(q_WR)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = quat_to_rot_rows(q_WR)
         p = (
             X[0] + r00 * rx + r01 * ry + r02 * rz,
             X[1] + r10 * rx + r11 * ry + r12 * rz,
@@ -403,13 +403,3 @@ def _qexp(x: float, y: float, z: float) -> tuple[float, float, float, float]:
     th = math.sqrt(x * x + y * y + z * z)
     s = math.sin(0.5 * th) / th if th > 1e-9 else 0.5 - th * th / 48.0
     return (math.cos(0.5 * th), s * x, s * y, s * z)
-
-
-def _rot(q) -> tuple[tuple[float, float, float], ...]:
-    """As :func:`.quat_batch.rot_into`."""
-    w, x, y, z = q
-    return (
-        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
-    )

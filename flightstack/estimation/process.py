@@ -53,7 +53,7 @@ import numpy as np
 
 from ..model.robot_model import GRAVITY_M_S2
 from . import layout as L
-from .quat_batch import HAMILTON, ROTATION, left_matrix
+from .quat_batch import HAMILTON, ROTATION, left_matrix, quat_to_rot_rows
 
 G_W = np.array([0.0, 0.0, -GRAVITY_M_S2])
 G_W.flags.writeable = False
@@ -429,14 +429,14 @@ class ImuProcess:
         sn = math.sin(th) / max(th, 0.5 * _EPS_NORM)
         dw, dx, dy, dz = math.cos(th), sn * hx, sn * hy, sn * hz
         # g = f + R(dq) f: the specific force at both ends of the step, in R at its start
-        r = _rot_floats(dw, dx, dy, dz)
-        ax = fx + r[0] * fx + r[1] * fy + r[2] * fz
-        ay = fy + r[3] * fx + r[4] * fy + r[5] * fz
-        az = fz + r[6] * fx + r[7] * fy + r[8] * fz
-        q = _rot_floats(w, i, j, k)
-        gwx = q[0] * ax + q[1] * ay + q[2] * az  # R(q) g, in W
-        gwy = q[3] * ax + q[4] * ay + q[5] * az
-        gwz = q[6] * ax + q[7] * ay + q[8] * az
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = quat_to_rot_rows((dw, dx, dy, dz))
+        ax = fx + r00 * fx + r01 * fy + r02 * fz
+        ay = fy + r10 * fx + r11 * fy + r12 * fz
+        az = fz + r20 * fx + r21 * fy + r22 * fz
+        (q00, q01, q02), (q10, q11, q12), (q20, q21, q22) = quat_to_rot_rows((w, i, j, k))
+        gwx = q00 * ax + q01 * ay + q02 * az  # R(q) g, in W
+        gwy = q10 * ax + q11 * ay + q12 * az
+        gwz = q20 * ax + q21 * ay + q22 * az
         a, b = 0.25 * dt_s * dt_s, 0.5 * dt_s
         gdt = _G_Z * dt_s
         x[0:10] = (
@@ -463,12 +463,3 @@ class ImuProcess:
             Qt += self._Q1
             Qt *= dt_s
         _add(P, Qt, P)
-
-
-def _rot_floats(w: float, i: float, j: float, k: float) -> tuple[float, ...]:
-    """The rotation matrix of a unit quaternion, row by row, as nine floats."""
-    return (
-        1 - 2 * (j * j + k * k), 2 * (i * j - w * k), 2 * (i * k + w * j),
-        2 * (i * j + w * k), 1 - 2 * (i * i + k * k), 2 * (j * k - w * i),
-        2 * (i * k - w * j), 2 * (j * k + w * i), 1 - 2 * (i * i + j * j),
-    )  # fmt: skip

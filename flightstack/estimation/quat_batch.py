@@ -227,6 +227,16 @@ def rot_to_quat_into(R: np.ndarray, out: np.ndarray) -> np.ndarray:
     return out
 
 
+def quat_to_rot_rows(q) -> tuple[tuple[float, float, float], ...]:
+    """:func:`rot_into` of a quaternion of plain floats, as three rows of plain floats."""
+    w, x, y, z = q
+    return (
+        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+    )
+
+
 def rot_rows_to_quat(R) -> tuple[float, float, float, float]:
     """:func:`rot_to_quat_into` of a rotation given as three rows of plain floats."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
