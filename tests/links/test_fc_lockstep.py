@@ -4,6 +4,7 @@ per tick however the frames are read, and (pipelined) the tick's writes held unt
 
 from __future__ import annotations
 
+import contextlib
 import select
 import struct
 import time
@@ -36,14 +37,21 @@ def _motor(seq: int, motor_id: int) -> bytes:
     return tk3.frame(struct.pack(">cBBhhH", b"M", seq, 0x20 | motor_id, 0, 0, 0))
 
 
-def _open(serve, pipelined: bool):
-    """The link, identified; then the board's side is the test's: hold ``server.lock``."""
+@contextlib.contextmanager
+def _board(serve, pipelined: bool):
+    """The link, identified, and the board's side of its pty for the test alone (the
+    emulator thread that answered the identification stands by); the link closed after."""
     server, port = serve(_Identifies())
     section = replace(load_stack(ROOT / "config/stack.yaml").links.tk3, device=port.path,
                       lockstep_pipelined=pipelined)  # fmt: skip
     fc = FcLink(section, lockstep=True)
     fc.open(0.0)
-    return fc, port, server
+    with server.lock:
+        port.read()  # the identification request and the stream periods
+        try:
+            yield fc, port
+        finally:
+            fc.link.close()
 
 
 def _readable(port: PtyPort, timeout_s: float) -> bytes:
@@ -55,10 +63,7 @@ def _readable(port: PtyPort, timeout_s: float) -> bytes:
 
 
 def test_two_ticks_read_at_once_are_two_ticks(serve) -> None:
-    fc, port, server = _open(serve, pipelined=True)
-    server.lock.acquire()  # the emulator thread stands by: the port is the test's
-    port.read()  # the identification request and the stream periods
-    try:
+    with _board(serve, pipelined=True) as (fc, port):
         # a pipelined simulator: tick k+1 behind tick k, read in one go
         port.write(_motor(0, 1) + _imu(0) + _motor(1, 2) + _imu(1))
         time.sleep(0.05)
@@ -70,16 +75,10 @@ def test_two_ticks_read_at_once_are_two_ticks(serve) -> None:
         assert t1 == fc.imu_period_s
         assert [s.seq for s in b1.imu] == [1] and [m.motor_id for m in b1.motors] == [2]
         assert b1.imu[0].t_s == t1  # stamped at its own tick's time, not the read's
-    finally:
-        fc.link.close()
-        server.lock.release()
 
 
 def test_a_pipelined_tick_writes_only_when_acknowledged(serve) -> None:
-    fc, port, server = _open(serve, pipelined=True)
-    server.lock.acquire()  # the emulator thread stands by: the port is the test's
-    port.read()  # the identification request and the stream periods
-    try:
+    with _board(serve, pipelined=True) as (fc, port):
         w1, w2 = tk3.encode_velocity([10.0] * 6), tk3.encode_velocity([20.0] * 6)
         fc.link.port.write(w1)
         fc.link.port.write(w2)
@@ -89,19 +88,10 @@ def test_a_pipelined_tick_writes_only_when_acknowledged(serve) -> None:
         fc.link.port.write(w1)
         fc.link.close()  # the held bytes leave first, then the stop frame
         assert _readable(port, 2.0) == w1 + tk3.encode_stop()
-    finally:
-        fc.link.close()
-        server.lock.release()
 
 
 def test_serial_lockstep_writes_at_once(serve) -> None:
-    fc, port, server = _open(serve, pipelined=False)
-    server.lock.acquire()  # the emulator thread stands by: the port is the test's
-    port.read()  # the identification request and the stream periods
-    try:
+    with _board(serve, pipelined=False) as (fc, port):
         w = tk3.encode_velocity([10.0] * 6)
         fc.link.port.write(w)
         assert _readable(port, 2.0) == w
-    finally:
-        fc.link.close()
-        server.lock.release()

@@ -285,7 +285,8 @@ class Host:
         got = frames, self.ec_read(), self.mocap_read()
         if self.pipelined:
             self.tk3.release()
-            self.tk3.held = [] if self.tk3.held is None else self.tk3.held
+            if self.tk3.held is None:  # the first tick: hold from now on
+                self.tk3.held = []
         return got
 
     def ack(self) -> None:
