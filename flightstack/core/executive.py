@@ -13,10 +13,25 @@ counters on ``health/topic/<topic>``.
 At start-up the wiring is checked: rates divide the base tick, every topic a task reads has a
 publisher (another task, or an input declared external), and a task creates publishers and
 subscribers only for the topics it declared — so the declared interface is the real one.
+
+**Phases.** A task of divider ``n`` (base rate / its rate) runs at the ticks ``k`` with
+``k % n == phase``: slower tasks are spread over the ticks the fast ones leave idle, so that
+no tick carries them all at once (the 1 ms deadline is per tick, not per average).
+
+**Real-time figures, since start** (``health/group/<rate>``, :class:`RateGroupStats`): per
+rate group the periods due and missed, and the tick start lateness p50/p99/max on its ticks;
+per task (``health/task/<name>``) the run-long exec p99 and max against its budget. In
+lockstep a task may declare the time it spent blocked on the simulator (``Task.wait_s``):
+that is not its cost and is not counted against its budget.
+
+**The garbage collector** never runs on its own inside a tick: at start the heap is frozen
+(:func:`gc.freeze`) and automatic collection is disabled; the executive collects the young
+generation after a tick's tasks, when the time left before the next tick allows it.
 """
 
 from __future__ import annotations
 
+import gc
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
@@ -26,7 +41,7 @@ import numpy as np
 
 from .bus import Bus, Latest, Publisher, Queue
 from .clock import Clock, WallClock
-from .msgs import Event, ExecutiveStats, Message, TaskStats, TopicCounters
+from .msgs import Event, ExecutiveStats, Message, RateGroupStats, TaskStats, TopicCounters
 from .validate import param
 
 _RING = 1024  # samples kept per task for percentiles
@@ -45,6 +60,9 @@ class TaskTiming:
         "us", 0, 1e6, "execution time above which a run is an overrun", lo_open=True
     )
     order: int = param("-", 0, 1000, "position in the tick: lower runs first")
+    phase: int = param(
+        "ticks", 0, 10000, "runs at ticks k with k % divider == phase (< divider)", default=0
+    )
 
 
 class Task:
@@ -57,6 +75,9 @@ class Task:
     name: str = ""
     inputs: tuple[str, ...] = ()
     outputs: tuple[str, ...] = ()
+    # Lockstep: seconds this step spent blocked on the simulator (set by the task in ``step``);
+    # the executive does not count it as execution time.
+    wait_s: float = 0.0
 
     def __init__(self, timing: TaskTiming, name: str | None = None):
         self.timing = timing
@@ -102,18 +123,62 @@ class TaskBus:
         return self._bus.queue(topic, depth, cls)
 
 
+class Histogram:
+    """Counts of durations since start, for percentiles over a whole run at O(1) per sample:
+    5 µs bins below 2 ms, 100 µs bins to 102 ms, one bin above; the maximum exactly."""
+
+    __slots__ = ("counts", "max_us", "n")
+    _FINE_US, _FINE_N, _COARSE_US, _COARSE_N = 5.0, 400, 100.0, 1000
+
+    def __init__(self) -> None:
+        self.counts = [0] * (self._FINE_N + self._COARSE_N + 1)
+        self.max_us = 0.0
+        self.n = 0
+
+    def add(self, us: float) -> None:
+        if us < 2000.0:
+            i = int(us * 0.2) if us > 0.0 else 0
+        else:
+            i = self._FINE_N + int((us - 2000.0) * 0.01)
+            if i > self._FINE_N + self._COARSE_N:
+                i = self._FINE_N + self._COARSE_N
+        self.counts[i] += 1
+        self.n += 1
+        if us > self.max_us:
+            self.max_us = us
+
+    def percentile(self, q: float) -> float:
+        """The upper edge of the bin holding the q-th percentile (µs); 0 with no sample."""
+        if self.n == 0:
+            return 0.0
+        want = q / 100.0 * self.n
+        acc = 0
+        for i, c in enumerate(self.counts):
+            acc += c
+            if acc >= want and c:
+                if i < self._FINE_N:
+                    edge = (i + 1) * self._FINE_US
+                else:
+                    edge = 2000.0 + (i - self._FINE_N + 1) * self._COARSE_US
+                return min(edge, self.max_us)
+        return self.max_us
+
+
 class _TaskRun:
     """A scheduled task and its statistics (preallocated rings, no allocation per run)."""
 
     def __init__(self, task: Task, divider: int):
         self.task = task
         self.divider = divider
+        self.phase = task.timing.phase
         self.exec_us = np.zeros(_RING)
         self.late_us = np.zeros(_RING)
+        self.hist = Histogram()
         self.n = 0  # runs since start
         self.overruns = 0
         self.slips = 0
         self.errors = 0
+        self.wait_us = 0.0
         self.min_us = float("inf")
         self.max_us = 0.0
         self.sum_us = 0.0
@@ -124,6 +189,7 @@ class _TaskRun:
         i = self.n % _RING
         self.exec_us[i] = exec_us
         self.late_us[i] = late_us
+        self.hist.add(exec_us)
         self.n += 1
         self.n_window += 1
         self.sum_us += exec_us
@@ -151,9 +217,37 @@ class _TaskRun:
             runs=self.n,
             overruns=self.overruns,
             slips=self.slips,
+            exec_p99_run_us=self.hist.percentile(99.0),
+            exec_max_run_us=self.hist.max_us,
+            wait_us=self.wait_us,
         )
         self.min_us, self.max_us, self.sum_us, self.n_window = float("inf"), 0.0, 0.0, 0
         return msg
+
+
+class _RateGroup:
+    """The tasks of one rate: periods due, missed, and the lateness of their ticks."""
+
+    def __init__(self, rate_hz: float, runs: list[_TaskRun]):
+        self.rate_hz = rate_hz
+        self.runs = runs
+        self.periods = 0
+        self.slips = 0
+        self.late = Histogram()
+        self.key = f"{rate_hz:g}hz"
+
+    def report(self, t_s: float) -> RateGroupStats:
+        return RateGroupStats(
+            t_s,
+            t_s,
+            rate_hz=self.rate_hz,
+            periods=self.periods,
+            slips=self.slips,
+            late_p50_us=self.late.percentile(50.0),
+            late_p99_us=self.late.percentile(99.0),
+            late_max_us=self.late.max_us,
+            tasks=",".join(r.task.name for r in self.runs)[:96],
+        )
 
 
 class Executive:
@@ -167,6 +261,7 @@ class Executive:
         base_hz: float = 1000.0,
         report_period_s: float = 1.0,
         external_inputs: Iterable[str] = (),
+        gc_min_slack_us: float = 300.0,
     ):
         self.bus = bus
         self.clock = clock
@@ -185,6 +280,12 @@ class Executive:
         self.busy_s = 0.0
         self._window_t0 = 0.0
         self._window_busy = 0.0
+        self._groups: list[_RateGroup] = []
+        self._groups_at: list[list[_RateGroup]] = []
+        self.gc_min_slack_s = gc_min_slack_us * 1e-6
+        self.gc_runs = 0
+        self.gc_max_us = 0.0
+        self._gc_was_enabled = False
 
     # ---- wiring -----------------------------------------------------------------------------
 
@@ -201,6 +302,11 @@ class Executive:
                 problems.append(
                     f"task '{t.name}': rate {t.timing.rate_hz:g} Hz does not divide the base "
                     f"rate {self.base_hz:g} Hz"
+                )
+            elif t.timing.phase >= round(ratio):
+                problems.append(
+                    f"task '{t.name}': phase {t.timing.phase} is not below its divider "
+                    f"{round(ratio)} (base {self.base_hz:g} Hz / {t.timing.rate_hz:g} Hz)"
                 )
             for i in t.inputs:
                 if i not in published and i not in self.external_inputs:
@@ -221,7 +327,17 @@ class Executive:
         self.bus.bridge_remote_inputs(self.external_inputs)
         self._runs = [_TaskRun(t, round(self.base_hz / t.timing.rate_hz)) for t in self.tasks]
         hyper = int(np.lcm.reduce([r.divider for r in self._runs])) if self._runs else 1
-        self._schedule = [[r for r in self._runs if k % r.divider == 0] for k in range(hyper)]
+        self._schedule = [[r for r in self._runs if k % r.divider == r.phase] for k in range(hyper)]
+        rates = sorted({r.task.timing.rate_hz for r in self._runs}, reverse=True)
+        self._groups = [
+            _RateGroup(hz, [r for r in self._runs if r.task.timing.rate_hz == hz]) for hz in rates
+        ]
+        self._groups_at = [
+            [g for g in self._groups if any(r in slot for r in g.runs)] for slot in self._schedule
+        ]
+        self._pub_groups = {
+            g.key: self.bus.publisher(f"health/group/{g.key}") for g in self._groups
+        }
         self._pub_exec = self.bus.publisher("health/executive")
         self._pub_stats = {
             r.task.name: self.bus.publisher(f"health/task/{r.task.name}") for r in self._runs
@@ -229,6 +345,12 @@ class Executive:
         self._pub_event = self.bus.publisher("events")
         self._pub_topics: dict[str, Publisher] = {}
         self._topics_to_report: list[str] = []
+        # Everything made at start-up (modules, models, plans) is never scanned again, and no
+        # automatic collection may start inside a tick: the executive collects in idle time.
+        gc.collect()
+        gc.freeze()
+        self._gc_was_enabled = gc.isenabled()
+        gc.disable()
         self.clock.start(self.period_s)
         self._window_t0 = time.perf_counter()
         self._started = True
@@ -252,24 +374,56 @@ class Executive:
                 k += skipped
                 t_tick = self.clock.tick_time(k)  # type: ignore[attr-defined]
                 self.k = k
-        self.tick_late_us[self.ticks % _RING] = (t_start - t_tick) * 1e6 if wall else 0.0
-        for r in self._schedule[k % len(self._schedule)]:
+        late_us = (t_start - t_tick) * 1e6 if wall else 0.0
+        self.tick_late_us[self.ticks % _RING] = late_us
+        slot = k % len(self._schedule)
+        for g in self._groups_at[slot]:
+            g.late.add(late_us)
+        for r in self._schedule[slot]:
+            task = r.task
+            task.wait_s = 0.0
             t0 = time.perf_counter()
             try:
-                r.task.step(t_tick)
+                task.step(t_tick)
             except Exception as e:  # a task fault must not stop the others
                 r.errors += 1
                 if r.errors == 1 or r.errors % 1000 == 0:
-                    self._event(t_tick, r.task.name, f"{type(e).__name__}: {e}")
+                    self._event(t_tick, task.name, f"{type(e).__name__}: {e}")
                     traceback.print_exc()
             t1 = time.perf_counter()
-            r.record((t1 - t0) * 1e6, (t0 - t_tick) * 1e6 if wall else (t0 - t_start) * 1e6)
+            exec_s = t1 - t0
+            if task.wait_s > 0.0 and not wall:
+                exec_s = max(0.0, exec_s - task.wait_s)
+                r.wait_us += task.wait_s * 1e6
+            r.record(exec_s * 1e6, (t0 - t_tick) * 1e6 if wall else (t0 - t_start) * 1e6)
+        self._report(k, t_tick)
         busy = time.perf_counter() - t_start
         self.busy_s += busy
         self._window_busy += busy
-        self._report(k, t_tick)
+        self._collect_garbage(k, wall)
         self.ticks += 1
         self.k = k + 1
+
+    def _collect_garbage(self, k: int, wall: bool) -> None:
+        """Collect the young generation when it is due and, on the wall clock, when the time
+        left before the next tick allows (~50-300 µs); the older generations less often (a
+        frozen heap leaves them only what was made since start)."""
+        young = gc.get_count()[0]
+        if young < 700:
+            return
+        if (
+            wall
+            and young < 20000  # else collect anyway: memory must not grow without bound
+            and self.clock.tick_time(k + 1) - time.perf_counter() < self.gc_min_slack_s  # type: ignore[attr-defined]
+        ):
+            return
+        self.gc_runs += 1
+        generation = 2 if self.gc_runs % 100 == 0 else 1 if self.gc_runs % 10 == 0 else 0
+        t0 = time.perf_counter()
+        gc.collect(generation)
+        us = (time.perf_counter() - t0) * 1e6
+        if us > self.gc_max_us:
+            self.gc_max_us = us
 
     def run(self, max_ticks: int | None = None, until: Callable[[], bool] | None = None) -> None:
         """Tick until :meth:`stop`, ``max_ticks`` ticks, or ``until()`` is true."""
@@ -289,6 +443,9 @@ class Executive:
         say (``shutdown_last = True``: the logger, the ground-station link) after all the
         others: what the others publish while they stop, and the executive's closing event,
         are then in the log and reach the ground station."""
+        gc.unfreeze()
+        if self._gc_was_enabled:
+            gc.enable()
         tasks = list(reversed(self.tasks))
         last = [t for t in tasks if getattr(t, "shutdown_last", False)]
         first = [t for t in tasks if t not in last]
@@ -340,13 +497,51 @@ class Executive:
                     else 0.0,
                     n_tasks=len(self._runs),
                     clock=self.clock.kind,
+                    gc_runs=self.gc_runs,
+                    gc_max_us=self.gc_max_us,
                 )
             )
             self._window_t0, self._window_busy = now, 0.0
             # the topics to report this period, one per tick from the next one on
             self._topics_to_report = [t for t in self.bus.topics() if not t.startswith("health/")]
-        elif phase - len(self._runs) - 1 < len(self._topics_to_report):
-            self._report_topic(self._topics_to_report[phase - len(self._runs) - 1], t_s)
+        elif phase - len(self._runs) - 1 < len(self._groups):
+            self._report_group(self._groups[phase - len(self._runs) - 1], t_s)
+        elif phase - len(self._runs) - 1 - len(self._groups) < len(self._topics_to_report):
+            i = phase - len(self._runs) - 1 - len(self._groups)
+            self._report_topic(self._topics_to_report[i], t_s)
+
+    def _report_group(self, g: _RateGroup, t_s: float) -> None:
+        g.periods = sum(r.n + r.slips for r in g.runs)
+        g.slips = sum(r.slips for r in g.runs)
+        self._pub_groups[g.key].publish(g.report(t_s))
+
+    def realtime_figures(self) -> dict:
+        """The run's real-time figures so far (what ``health/group`` and ``health/task``
+        carry since start), as a plain dict."""
+        groups = {}
+        for g in self._groups:
+            periods = sum(r.n + r.slips for r in g.runs)
+            slips = sum(r.slips for r in g.runs)
+            groups[g.key] = {
+                "rate_hz": g.rate_hz,
+                "periods": periods,
+                "slips": slips,
+                "slip_ratio": slips / periods if periods else 0.0,
+                "late_p50_us": g.late.percentile(50.0),
+                "late_p99_us": g.late.percentile(99.0),
+                "late_max_us": g.late.max_us,
+            }
+        tasks = {
+            r.task.name: {
+                "budget_us": r.budget_us,
+                "exec_p99_us": r.hist.percentile(99.0),
+                "exec_max_us": r.hist.max_us,
+                "overruns": r.overruns,
+                "runs": r.n,
+            }
+            for r in self._runs
+        }
+        return {"clock": self.clock.kind, "groups": groups, "tasks": tasks}
 
     def _report_topic(self, topic: str, t_s: float) -> None:
         st = self.bus.topic_stats(topic)

@@ -508,21 +508,41 @@ class ComponentHealth(Message):
 
 
 class TaskStats(Message):
-    """Timing statistics of one executive task over the last report period."""
+    """Timing statistics of one executive task: the last report period, and since start."""
 
-    MSG_ID, VERSION, TOPIC = 32, 1, "health/task/*"
+    MSG_ID, VERSION, TOPIC = 32, 2, "health/task/*"
     FIELDS = (
         F("name", "s", 24),
         F("rate_hz", "d", 1, "Hz", doc="declared rate"),
         F("budget_us", "d", 1, "us"),
-        F("exec_min_us", "d", 1, "us"),
-        F("exec_mean_us", "d", 1, "us"),
-        F("exec_max_us", "d", 1, "us"),
-        F("exec_p99_us", "d", 1, "us"),
+        F("exec_min_us", "d", 1, "us", doc="over the last report period"),
+        F("exec_mean_us", "d", 1, "us", doc="over the last report period"),
+        F("exec_max_us", "d", 1, "us", doc="over the last report period"),
+        F("exec_p99_us", "d", 1, "us", doc="over the last 1024 runs"),
         F("lateness_p99_us", "d", 1, "us", doc="start lateness relative to the tick"),
         F("runs", "Q", doc="since start"),
         F("overruns", "Q", doc="runs over budget, since start"),
         F("slips", "Q", doc="periods missed, since start"),
+        F("exec_p99_run_us", "d", 1, "us", doc="since start (5 us bins below 2 ms)"),
+        F("exec_max_run_us", "d", 1, "us", doc="since start"),
+        F("wait_us", "d", 1, "us", doc="lockstep: time blocked on the simulator, since start"),
+    )
+    __slots__ = _slots(FIELDS)
+
+
+class RateGroupStats(Message):
+    """Real-time figures of the tasks of one rate, since start, on ``health/group/<rate>``:
+    how many of the group's periods were missed and how late its ticks started."""
+
+    MSG_ID, VERSION, TOPIC = 38, 1, "health/group/*"
+    FIELDS = (
+        F("rate_hz", "d", 1, "Hz"),
+        F("periods", "Q", doc="periods due since start, the missed ones included"),
+        F("slips", "Q", doc="periods missed (the executive fell behind by whole ticks)"),
+        F("late_p50_us", "d", 1, "us", doc="tick start lateness on the group's ticks"),
+        F("late_p99_us", "d", 1, "us"),
+        F("late_max_us", "d", 1, "us"),
+        F("tasks", "s", 96, doc="the group's tasks, comma separated"),
     )
     __slots__ = _slots(FIELDS)
 
@@ -530,7 +550,7 @@ class TaskStats(Message):
 class ExecutiveStats(Message):
     """Load of the whole executive over the last report period."""
 
-    MSG_ID, VERSION, TOPIC = 33, 1, "health/executive"
+    MSG_ID, VERSION, TOPIC = 33, 2, "health/executive"
     FIELDS = (
         F("base_hz", "d", 1, "Hz"),
         F("load", "d", 1, "-", doc="fraction of wall time spent in tasks"),
@@ -540,6 +560,8 @@ class ExecutiveStats(Message):
         F("tick_lateness_p99_us", "d", 1, "us"),
         F("n_tasks", "I"),
         F("clock", "s", 8, doc="wall or sim"),
+        F("gc_runs", "Q", doc="garbage collections the executive ran in idle time"),
+        F("gc_max_us", "d", 1, "us", doc="the longest of them"),
     )
     __slots__ = _slots(FIELDS)
 

@@ -190,9 +190,106 @@ def test_topic_counters_are_reported_after_the_tasks():
     ex = Executive(bus, SimClock(), [prod, cons], report_period_s=0.1)
     ex.run(max_ticks=250)
     reports = counters.drain()
-    # each period (100 ticks): 2 task reports, the executive's, then one topic per tick
-    assert [round(r.t_sample_s, 3) for r in reports] == [0.003, 0.103, 0.203]
+    # each period (100 ticks): 2 task reports, the executive's, the 2 rate groups' (1000 and
+    # 500 Hz), then one topic per tick
+    assert [round(r.t_sample_s, 3) for r in reports] == [0.005, 0.105, 0.205]
     last = reports[-1]
-    assert last.topic == "imu" and last.published == 204  # ticks 0..203
+    assert last.topic == "imu" and last.published == 206  # ticks 0..205
     assert last.received == last.published // 2 + (last.published % 2)  # read at 500 Hz
     assert last.rate_hz == pytest.approx(1000.0, rel=1e-6)
+
+
+# ---- phases, rate groups, run-long figures, garbage collection ---------------------------------
+
+
+def test_a_phase_moves_a_slow_task_to_the_ticks_the_fast_ones_leave():
+    log = []
+    fast = Recorder(timing(1000, order=0), "fast", log)
+    slow = Recorder(TaskTiming(rate_hz=250, budget_us=500, order=1, phase=2), "slow", log)
+    ex = Executive(InMemoryBus(), SimClock(), [fast, slow])
+    ex.run(max_ticks=12)
+    ticks = [round(t * 1000) for t, name in log if name == "slow"]
+    assert ticks == [2, 6, 10]
+
+
+def test_a_phase_not_below_the_divider_is_a_wiring_error():
+    t = Recorder(TaskTiming(rate_hz=250, budget_us=500, order=0, phase=4), "slow", [])
+    with pytest.raises(WiringError, match="phase 4 is not below its divider 4"):
+        Executive(InMemoryBus(), SimClock(), [t]).start()
+
+
+def test_histogram_percentiles_over_a_whole_run():
+    from flightstack.core.executive import Histogram
+
+    h = Histogram()
+    assert h.percentile(99) == 0.0
+    for us in range(1, 1001):  # 1..1000 µs, uniform
+        h.add(float(us))
+    h.add(5000.0)  # one long run: beyond the fine bins
+    assert h.n == 1001 and h.max_us == 5000.0
+    assert 495.0 <= h.percentile(50) <= 505.0
+    assert 985.0 <= h.percentile(99) <= 995.0
+    assert h.percentile(100) == 5000.0
+
+
+def test_rate_groups_count_the_periods_missed_on_the_wall_clock():
+    log = []
+    tick = Recorder(timing(1000, order=0), "tick", log)
+    hog = Recorder(TaskTiming(rate_hz=100, budget_us=500, order=1, phase=5), "hog", log, 3500)
+    bus = InMemoryBus()
+    groups = bus.queue("health/group/100hz", depth=10)
+    ex = Executive(bus, WallClock(spin_s=0.0004), [tick, hog], report_period_s=0.1)
+    ex.run(max_ticks=300)
+    fig = ex.realtime_figures()
+    g1k, g100 = fig["groups"]["1000hz"], fig["groups"]["100hz"]
+    runs = {r.task.name: r for r in ex.task_runs()}
+    # every hog run (3.5 ms) makes the executive skip at least 2 ticks of the 1 kHz group
+    assert g1k["slips"] == runs["tick"].slips >= 2 * runs["hog"].n > 0
+    assert g1k["periods"] == runs["tick"].n + runs["tick"].slips
+    assert g1k["slip_ratio"] == pytest.approx(g1k["slips"] / g1k["periods"])
+    # the tick after a hog starts ~0.5 ms late at least (3.5 ms = 3 periods + 0.5)
+    assert g1k["late_max_us"] >= 400.0
+    assert fig["tasks"]["hog"]["exec_p99_us"] >= 3400.0
+    assert fig["tasks"]["hog"]["overruns"] == runs["hog"].n
+    assert g100["periods"] == runs["hog"].n + runs["hog"].slips
+    reports = groups.drain()
+    assert reports and reports[-1].tasks == "hog" and reports[-1].rate_hz == 100.0
+
+
+def test_time_blocked_on_the_simulator_is_not_execution_time():
+    class Waiter(Task):
+        def step(self, t_s):
+            time.sleep(0.002)
+            self.wait_s = 0.002
+
+    w = Waiter(timing(100, budget=1000.0), "waiter")
+    ex = Executive(InMemoryBus(), SimClock(), [w])
+    ex.run(max_ticks=50)
+    r = ex.task_runs()[0]
+    assert r.n == 5 and r.overruns == 0
+    assert r.hist.max_us < 1000.0
+    assert r.wait_us == pytest.approx(5 * 2000.0)
+
+
+def test_the_garbage_collector_runs_only_between_ticks():
+    import gc
+
+    class Garbage(Task):
+        def step(self, t_s):
+            for _ in range(100):  # reference cycles: only a collection frees them
+                a = []
+                a.append(a)
+            self.enabled = gc.isenabled()
+
+    g = Garbage(timing(1000), "garbage")
+    ex = Executive(InMemoryBus(), WallClock(), [g])
+    was = gc.isenabled()
+    try:
+        ex.run(max_ticks=100)
+        assert not g.enabled  # no automatic collection inside a tick
+        assert gc.get_freeze_count() > 0
+        assert ex.gc_runs >= 5  # 10000 cycles made: collected in the ticks' idle time
+        assert gc.get_count()[0] < 2000
+    finally:
+        ex.shutdown()
+    assert gc.isenabled() == was and gc.get_freeze_count() == 0
