@@ -39,6 +39,9 @@ _MOTOR = struct.Struct(">xBBhhH")
 _BATTERY = struct.Struct(">xBH")
 _U32 = struct.Struct(">I")
 
+# one or more whole frames, back to back, without an abort (escapes are checked per body)
+_WHOLE_FRAMES = re.compile(rb"(?:\^[^^$!]*\$)+").fullmatch
+
 # sequence numbers this far behind the last one are out-of-order frames (dropped); anything
 # further ahead is a loss, which the passive clock handles (reset after a large one)
 REORDER_WINDOW = 16
@@ -65,14 +68,13 @@ def frame(body: bytes) -> bytes:
         raise Tk3EncodeError(f"tk3 body of {len(body)} bytes exceeds {MAX_BODY}")
     if b"^" not in body and b"$" not in body and b"\\" not in body and b"!" not in body:
         return b"^" + body + b"$"
-    out = bytearray(b"^")
-    for c in body:
-        if c in (0x5E, 0x24, 0x5C, 0x21):
-            out += bytes((0x5C, c ^ 0xFF))
-        else:
-            out.append(c)
-    out.append(0x24)
-    return bytes(out)
+    return b"^" + b"".join([_ESCAPED[c] for c in body]) + b"$"
+
+
+# each byte as it travels inside a frame: itself, or ``\`` + its inversion for ``^ $ \ !``
+_ESCAPED = tuple(
+    bytes((0x5C, c ^ 0xFF)) if c in (0x5E, 0x24, 0x5C, 0x21) else bytes((c,)) for c in range(256)
+)
 
 
 def encode_identify() -> bytes:
@@ -128,12 +130,27 @@ def half_period_us_to_velocity_hz(half_period_us: int) -> float:
 
 
 def encode_velocity(velocities_hz: Sequence[float]) -> bytes:
-    """``w`` command: one signed speed (rev/s) per motor, motor 1 first."""
+    """``w`` command: one signed speed (rev/s) per motor, motor 1 first.
+
+    The same bytes as framing ``b"w"`` + the big-endian int16 of
+    :func:`velocity_hz_to_half_period_us` of each speed; written out in one function with a
+    precompiled :class:`struct.Struct` per motor count (it runs at the link's rate)."""
     n = len(velocities_hz)
     if not 0 < n <= 15:
         raise Tk3EncodeError(f"tk3 velocity command for {n} motors")
-    p = [velocity_hz_to_half_period_us(v) for v in velocities_hz]
-    return frame(b"w" + struct.pack(f">{n}h", *p))
+    p = []
+    for v in velocities_hz:
+        if v != v:  # nan
+            v = 0.0
+        if -MIN_ENCODABLE_HZ < v < MIN_ENCODABLE_HZ:
+            p.append(int(math.copysign(SLOWEST_HALF_PERIOD_US, v)))
+        else:
+            h = round(1e6 / (2.0 * v))
+            p.append(h if h != 0 else (1 if v > 0 else -1))
+    return frame(_W_STRUCTS[n].pack(b"w", *p))
+
+
+_W_STRUCTS = (None, *(struct.Struct(f">c{n}h") for n in range(1, 16)))
 
 
 def encode_throttle(throttles: Sequence[float]) -> bytes:
@@ -310,7 +327,25 @@ class Tk3Parser:
         self._last_seq.clear()
 
     def feed(self, data: bytes) -> list[bytes]:
+        """The valid bodies among ``data`` and what was kept from the last call, in order."""
         buf = self._buf
+        if not buf and type(data) is bytes and _WHOLE_FRAMES(data) is not None:
+            # the usual read: whole frames back to back, no abort. Their bodies hold no ``^``
+            # or ``$``, so the general loop below would find exactly these frames, with
+            # nothing else to count, at the cost of a few calls per frame.
+            bodies = data[1:-1].split(b"$^")
+            if b"\\" in data:
+                unescaped = []
+                for body in bodies:
+                    if b"\\" in body:
+                        body = self._unescape(body)
+                        if body is None:
+                            self.bad_escape += 1
+                            continue
+                    unescaped.append(body)
+                bodies = unescaped
+            accept = self._accept
+            return [body for body in bodies if accept(body)]
         buf += data
         out: list[bytes] = []
         pos = 0
@@ -366,29 +401,28 @@ class Tk3Parser:
 
     def _accept(self, body: bytes) -> bool:
         size = len(body)
-        if size == 0:
-            self.bad_length += 1
-            return False
-        if size > MAX_BODY:
-            self.oversize += 1
-            return False
-        kind = body[0]
-        expected = LENGTHS.get(kind)
-        if expected is None:
-            if kind in TEXT_TYPES:
+        kind = body[0] if size else -1
+        if LENGTHS.get(kind) != size:  # not a stream frame of its exact length
+            if size == 0:
+                self.bad_length += 1
+            elif size > MAX_BODY:
+                self.oversize += 1
+            elif kind not in LENGTHS:
+                if kind not in TEXT_TYPES:
+                    self.unknown_type += 1
+                    return False
                 self.frames_ok += 1
                 return True
-            self.unknown_type += 1
-            return False
-        if size != expected:
-            self.bad_length += 1
+            else:
+                self.bad_length += 1
             return False
         if not self._filter:
             self.frames_ok += 1
             return True
         key = kind if kind != 0x4D else 0x100 | (body[2] & 0x0F)  # per motor for 'M'
         seq = body[1]
-        last = self._last_seq.get(key)
+        last_seq = self._last_seq
+        last = last_seq.get(key)
         if last is not None:
             ds = (seq - last) & 0xFF
             if ds == 0:
@@ -399,6 +433,6 @@ class Tk3Parser:
                 return False
             if ds <= REORDER_WINDOW:
                 self.lost += ds - 1
-        self._last_seq[key] = seq
+        last_seq[key] = seq
         self.frames_ok += 1
         return True

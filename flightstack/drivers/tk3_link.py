@@ -37,7 +37,7 @@ class Tk3LinkConfig:
     sequencer: SequencerConfig | None = None  # None: defaults for n_motors and these rates
 
 
-@dataclass
+@dataclass(slots=True)
 class Tk3Batch:
     imu: list[tk3.ImuSample] = field(default_factory=list)
     motors: list[tk3.MotorSample] = field(default_factory=list)
@@ -70,8 +70,20 @@ class Tk3Link:
         self._desired_hz = [0.0] * n
         self._last_command_s = -math.inf
         self.unknown_motor_ids = 0
-        self._w_key: tuple[float, ...] = ()  # (scale, desired...) of the last w frame
+        self._w_scale = math.nan  # the scale of the last w frame (nan: none yet)
+        self._w_stale = True  # the desired speeds changed since the last w frame
         self._w_frame = b""
+        # reused every tick (the sequencer keeps nothing of it): spinning and emergency are
+        # the lists above, the rates are refreshed when their windows close
+        self._state = LinkState(
+            now_s=0.0,
+            spinning=self.spinning,
+            emergency=self.emergency,
+            last_command_s=-math.inf,
+            last_imu_s=-math.inf,
+            imu_rate_hz=math.nan,
+            motor_rate_hz=[math.nan] * n if config.motor_rate_hz else [],
+        )
 
     # --- connection ---------------------------------------------------------------------------
 
@@ -87,6 +99,8 @@ class Tk3Link:
             c.reset()
         for r in (self.imu_rate, *self.motor_rates):
             r.reset(now_s)
+        if self.config.motor_rate_hz:
+            self._state.motor_rate_hz = [r.rate_hz for r in self.motor_rates]
         self.port.write(tk3.encode_identify())
         self.configure_streams()
 
@@ -210,6 +224,7 @@ class Tk3Link:
         """Latest desired propeller speeds (signed rev/s), motor 1 first."""
         self._desired_hz[: len(velocities_hz)] = velocities_hz
         self._last_command_s = now_s
+        self._w_stale = True
 
     def start(self, now_s: float) -> None:
         self.sequencer.start(now_s)
@@ -218,28 +233,26 @@ class Tk3Link:
         self.sequencer.stop(now_s)
 
     def tick(self, now_s: float) -> StepOutput:
-        motor_rates = (
-            [r.update(now_s) for r in self.motor_rates] if self.config.motor_rate_hz else []
-        )
-        state = LinkState(
-            now_s=now_s,
-            spinning=self.spinning,
-            emergency=self.emergency,
-            last_command_s=self._last_command_s,
-            last_imu_s=self.imu_rate.last_s,
-            imu_rate_hz=self.imu_rate.update(now_s),
-            motor_rate_hz=motor_rates,
-        )
+        state = self._state
+        if self.config.motor_rate_hz:
+            # the motor meters are reset together and updated only here, so their windows
+            # close together: the first one's tells when to update them all
+            r0 = self.motor_rates[0]
+            if r0._start_s == -math.inf or now_s - r0._start_s >= r0.window_s:
+                state.motor_rate_hz = [r.update(now_s) for r in self.motor_rates]
+        state.now_s = now_s
+        state.last_command_s = self._last_command_s
+        state.last_imu_s = self.imu_rate.last_s
+        state.imu_rate_hz = self.imu_rate.update(now_s)
         out = self.sequencer.step(state)
         for f in out.frames:
             self.port.write(f)
         if out.send_velocity:
             # the controller runs at half the link's rate and the scale is constant but for
             # the ramps: most ticks send the frame of the tick before
-            key = (out.scale, *self._desired_hz)
-            if key != self._w_key:
-                scale = out.scale
-                self._w_key = key
+            scale = out.scale
+            if self._w_stale or scale != self._w_scale:
+                self._w_scale, self._w_stale = scale, False
                 self._w_frame = tk3.encode_velocity([scale * v for v in self._desired_hz])
             self.port.write(self._w_frame)
         return out

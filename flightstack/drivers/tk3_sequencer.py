@@ -60,7 +60,7 @@ class LinkState:
     motor_rate_hz: Sequence[float]  # measured, per motor (nan: not measured yet)
 
 
-@dataclass
+@dataclass(slots=True)
 class StepOutput:
     frames: list[bytes] = field(default_factory=list)  # g / x frames to write now
     scale: float = 0.0  # multiply the desired velocities by this
@@ -148,10 +148,11 @@ class Tk3Sequencer:
 
     def _problem(self, s: LinkState, imu_present: bool) -> str:
         cfg = self.config
-        for i in range(cfg.n_motors):
-            if s.emergency[i]:
-                return f"motor {i + 1} emergency"
-        if self.phase in (Phase.RAMP_UP, Phase.RUNNING, Phase.RAMP_DOWN):
+        if any(s.emergency):  # the loops only find which one
+            for i in range(cfg.n_motors):
+                if s.emergency[i]:
+                    return f"motor {i + 1} emergency"
+        if self.phase in (Phase.RAMP_UP, Phase.RUNNING, Phase.RAMP_DOWN) and not all(s.spinning):
             for i in range(cfg.n_motors):
                 if not s.spinning[i]:
                     return f"motor {i + 1} stopped"

@@ -70,7 +70,7 @@ class FcLink:
         )
         self.imu_period_s = 1.0 / section.imu_rate_hz
         self.pipelined = lockstep and section.lockstep_pipelined
-        self._pending = Tk3Batch()
+        self._pending: Tk3Batch | None = None  # what arrived and was not taken yet
         self._frames: deque[bytes] = deque()  # lockstep: read, not yet given to a tick
         self._n_imu = 0
         self.opened = False
@@ -163,17 +163,21 @@ class FcLink:
 
     def _merge(self, b: Tk3Batch) -> None:
         p = self._pending
+        if p is None:  # nothing pending: take the batch as it is
+            self._pending = b
+            return
         p.imu += b.imu
         p.motors += b.motors
         p.battery += b.battery
+        p.mag += b.mag
         p.text += b.text
 
     def take(self, now_s: float) -> Tk3Batch:
         """What arrived since the last call (in lockstep, gathered by the clock)."""
         if not self.lockstep:
             self._merge(self.link.poll(now_s))
-        out, self._pending = self._pending, Tk3Batch()
-        return out
+        out, self._pending = self._pending, None
+        return out if out is not None else Tk3Batch()
 
 
 _STREAM_KINDS = frozenset(b"IMBC")  # the board's stream frames (the rest: text answers)
