@@ -42,6 +42,7 @@ links:
     latency_timer_ms: 1.0     # FTDI latency timer set to 1 ms; raise to ~4 in SITL/HIL
     velocity_limit_rad_s: 5.5 # rad/s, below the MX-28's no-load speed
     health_period_s: 0.5
+    cycle_hz: 100             # Hz, (0, 1000]: bus cycles (sync write + read) per second
   mocap:                      # OptiTrack NatNet, unicast
     host: 127.0.0.1
     port: 1511
@@ -232,6 +233,8 @@ flight:
 # Schema: flightstack/config/estimation.py (unit and range of every key).
 # Angles in rad. Noise densities are continuous-time: per-sample std * sqrt(sample period).
 estimation:
+  kernel: compiled                      # compiled (numba, the daemon's) or numpy (the reference):
+                                        # the same filter to rounding (tests/estimation/test_compiled.py)
   imu:
     gyro_noise_rad_s_sqrt_hz: 1.2e-4    # plant board: 0.003 rad/s per 1 kHz sample = 9.5e-5,
                                         # plus margin for propeller vibration
@@ -480,26 +483,28 @@ gcs:
     LINK_SILENT_S: links.silent_after_s
 
 # Per task: rate_hz (divides executive.base_hz), budget_us (a run above it is an overrun),
-# order (lower runs first within a tick: sensors -> estimator -> control -> actuators).
+# order (lower runs first within a tick: sensors -> estimator -> control -> actuators), phase
+# (0 by default: runs at ticks k % divider == phase; the 500 Hz control on even ticks, the
+# slower tasks apart on odd ones, so that no tick carries them all).
 tasks:
   fc_rx:      {rate_hz: 1000, budget_us: 200, order: 0}    # tk3: imu, motors/state, battery
   mocap_link: {rate_hz: 1000, budget_us: 150, order: 1}    # NatNet: mocap/othex, mocap/ee
-  ec_link:    {rate_hz: 500, budget_us: 150, order: 2}     # EC instrument: ec/raw
+  ec_link:    {rate_hz: 500, budget_us: 150, order: 2, phase: 1}  # EC instrument: ec/raw
   fc_ack:     {rate_hz: 1000, budget_us: 50, order: 3}     # SITL: last tick's w, once this
                                                            # tick's device data are read
-  arm_link:   {rate_hz: 100, budget_us: 1500, order: 4}    # Dynamixel sync write + sync read
+  arm_link:   {rate_hz: 500, budget_us: 200, order: 4, phase: 1}  # bus cycles (links.arm.
+                                                           # cycle_hz) on the driver's thread
   ukf:        {rate_hz: 1000, budget_us: 500, order: 10}   # state, ee (every IMU sample)
-  mission:    {rate_hz: 50, budget_us: 1000, order: 15}    # mission, events; hands the plan and
-                                                           # its maneuvers to flight (a new
-                                                           # one costs ~10-100 ms once)
-  flight:     {rate_hz: 50, budget_us: 500, order: 20}     # motors/control; hands trajectories
-                                                           # to the player (a new one costs
-                                                           # ~20-80 ms once: docs/flight.md)
+  mission:    {rate_hz: 50, budget_us: 1000, order: 15, phase: 3}  # mission, events; hands
+                                                           # the plan and maneuvers to flight
+  flight:     {rate_hz: 50, budget_us: 500, order: 20, phase: 7}   # motors/control;
+                                                           # trajectories to the player
   reference_player: {rate_hz: 500, budget_us: 100, order: 30}  # ref (the one publisher)
   controller: {rate_hz: 500, budget_us: 200, order: 40}    # wrench, motors/cmd
-  arm_control: {rate_hz: 100, budget_us: 100, order: 50}   # arm/cmd, at the arm link's rate
+  arm_control: {rate_hz: 100, budget_us: 100, order: 50, phase: 9}  # arm/cmd, 8 ticks after
+                                                           # the arm cycle's request
   fc_tx:      {rate_hz: 1000, budget_us: 150, order: 100}  # tk3: w command, start/stop, last
-  ec:         {rate_hz: 100, budget_us: 200, order: 5}     # ec/features from the ec/raw queue
-  logger:     {rate_hz: 250, budget_us: 1000, order: 200}  # ULog flight log of every topic
-  gcs:        {rate_hz: 50, budget_us: 2000, order: 210}   # MAVLink 2 ground-station link
-  service:    {rate_hz: 10, budget_us: 200, order: 220}    # systemd READY / WATCHDOG / STOPPING
+  ec:         {rate_hz: 100, budget_us: 200, order: 5, phase: 5}   # ec/features from ec/raw
+  logger:     {rate_hz: 250, budget_us: 1000, order: 200, phase: 1}  # ULog of every topic
+  gcs:        {rate_hz: 50, budget_us: 2000, order: 210, phase: 11}  # MAVLink 2 ground link
+  service:    {rate_hz: 10, budget_us: 200, order: 220, phase: 15}   # systemd READY/WATCHDOG

@@ -136,6 +136,12 @@ class EndEffectorConfig:
 
 @dataclass(frozen=True)
 class EstimationConfig:
+    kernel: Literal["compiled", "numpy"] = param(
+        "-",
+        doc="compiled: the UKF's prediction, pose update and late carry as compiled (numba) "
+        "kernels, cheap enough for the 1 kHz wall clock; numpy: the reference implementation "
+        "(the same results to rounding, tests/estimation/test_compiled.py)",
+    )
     imu: ImuModelConfig
     mocap: MocapConfig
     sigma_points: SigmaPointConfig

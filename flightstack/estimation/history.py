@@ -3,7 +3,9 @@
 Entry ``s`` (a step sequence number, stored at ``s % capacity``) holds the time of the IMU
 sample, the posterior nominal state and covariance after that step, the step's regressed
 transition ``F`` (error at s-1 to error at s) and the IMU input that drove it (step-averaged
-gyro and accelerometer, dt). All arrays are preallocated; :meth:`push` copies into them.
+gyro and accelerometer, dt). All arrays are preallocated, as views of one flat buffer
+``buf`` (the layout of :func:`.kernels.history_views`, which the compiled kernels write
+directly); :meth:`push` copies into them.
 """
 
 from __future__ import annotations
@@ -11,20 +13,19 @@ from __future__ import annotations
 import numpy as np
 
 from . import layout as L
+from .kernels import H_ENTRY, history_views
 
 
 class History:
     def __init__(self, capacity: int):
         if capacity < 2:
             raise ValueError("history needs at least 2 entries")
-        n = L.N_ERROR
         self.capacity = capacity
-        self.t_s = np.zeros(capacity)
+        self.buf = np.zeros(capacity * H_ENTRY)
+        # t_s (cap,), x (cap, 16), P and F (cap, 15, 15), u (cap, 7): gyro_R, acc_R, dt_s
+        self.t_s, self.x, self.P, self.F, self.u = history_views(self.buf, capacity)
+        assert self.x.shape[1] == L.N_NOMINAL and self.P.shape[1] == L.N_ERROR
         self._t = [0.0] * capacity  # the same as plain floats (the search reads them)
-        self.x = np.zeros((capacity, L.N_NOMINAL))
-        self.P = np.zeros((capacity, n, n))
-        self.F = np.zeros((capacity, n, n))
-        self.u = np.zeros((capacity, 7))  # gyro_R (3), acc_R (3), dt_s
         self.head = -1  # sequence number of the newest entry
         self.count = 0  # entries held (<= capacity)
 
@@ -51,6 +52,17 @@ class History:
         self.F[i] = F
         self.u[i] = (*gyro_R, *acc_R, dt_s)
         return self.head
+
+    def next_slot(self) -> int:
+        """The ring index the next entry goes to (written there by a kernel, then
+        :meth:`commit`)."""
+        return (self.head + 1) % self.capacity
+
+    def commit(self, t_s: float) -> None:
+        """Count the entry a kernel wrote at :meth:`next_slot`, sampled at ``t_s``."""
+        self.head += 1
+        self.count = min(self.count + 1, self.capacity)
+        self._t[self.head % self.capacity] = t_s
 
     @property
     def oldest(self) -> int:

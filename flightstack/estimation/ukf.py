@@ -1,10 +1,11 @@
 """The error-state unscented Kalman filter: one prediction per IMU sample, pose updates.
 
 Mean and covariance live in two preallocated arrays (``x`` nominal, ``P`` error covariance,
-see :mod:`.layout`). A prediction draws the error sigma points of ``P`` (filterpy's scaled
-weights), propagates all of them at once (:mod:`.process`), takes the weighted mean and
-covariance of their errors, folds the mean error into the nominal state (reset) and adds the
-process noise. It can also return the step's *statistical linearisation*
+see :mod:`.layout`), with ``F``, views of one flat buffer ``buf`` (the layout the compiled
+kernels read, :mod:`.kernels`). A prediction draws the error sigma points of ``P``
+(filterpy's scaled weights), propagates all of them at once (:mod:`.process`), takes the
+weighted mean and covariance of their errors, folds the mean error into the nominal state
+(reset) and adds the process noise. It can also return the step's *statistical linearisation*
 ``F = P_{k+1,k} P_k^-1``, regressed from the same sigma points: the late-pose fusion
 (:mod:`.vehicle`) uses it to carry a correction from a capture time to now.
 """
@@ -16,6 +17,7 @@ import math
 import numpy as np
 from scipy.linalg import lapack
 
+from . import kernels as K
 from . import layout as L
 from .process import ImuProcess
 from .sigma import NotPositiveDefinite, SigmaPoints
@@ -30,10 +32,13 @@ class ErrorStateUkf:
             raise ValueError("sigma points and process model disagree on the state size")
         self.sigma = sigma
         self.process = process
-        self.x = np.zeros(L.N_NOMINAL)
+        self.buf = np.zeros(K.STATE_SIZE)
+        self.x = self.buf[K.S_X : K.S_X + L.N_NOMINAL]
+        self.P = self.buf[K.S_P : K.S_P + n * n].reshape(n, n)
+        self.F = self.buf[K.S_F : K.S_F + n * n].reshape(n, n)  # the last prediction's transition
         self.x[6] = 1.0
-        self.P = np.eye(n)
-        self.F = np.eye(n)  # transition of the last prediction (if asked for)
+        self.P[:] = np.eye(n)
+        self.F[:] = np.eye(n)
         m = sigma.n_sigma
         self._X_T = process.X_T
         # One product X C gives, for the propagated errors X (columns), the weighted

@@ -19,6 +19,11 @@ Pure: samples in (with their times on the stack's clock), state out. Life cycle:
    provided they move as one body would (within ``reinit_consistency_m`` RMS of a
    constant-velocity line): a MoCap that reports noise as a tracked body re-initialises
    nothing, no pose is fused, and MOCAP_STALE makes the state unhealthy after ``stale_s``.
+
+Kernel (``estimation.kernel``, or the constructor's ``kernel``): ``numpy`` runs the numpy
+modules (the tested reference); ``compiled`` runs the prediction, the pose correction and the
+linear carry as compiled kernels (:mod:`.compiled`), the same formulas to rounding
+(tests/estimation/test_compiled.py).
 """
 
 from __future__ import annotations
@@ -31,7 +36,9 @@ from types import SimpleNamespace
 import numpy as np
 
 from ..config.estimation import EstimationConfig
+from . import kernels as K
 from . import layout as L
+from .compiled import KernelSteps
 from .health import Flag
 from .history import History
 from .late_fusion import carry_linear, replay
@@ -94,8 +101,12 @@ def initial_covariance(cfg: EstimationConfig) -> np.ndarray:
 
 
 class VehicleEstimator:
-    def __init__(self, cfg: EstimationConfig):
+    def __init__(self, cfg: EstimationConfig, kernel: str | None = None):
+        """``kernel``: "compiled" or "numpy" (default: ``cfg.kernel``)."""
         self.cfg = cfg
+        self.kernel = cfg.kernel if kernel is None else kernel
+        if self.kernel not in ("compiled", "numpy"):
+            raise ValueError(f"kernel must be 'compiled' or 'numpy', not {self.kernel!r}")
         sp = cfg.sigma_points
         self.sigma = SigmaPoints(L.N_ERROR, sp.alpha, sp.beta, sp.kappa)
         imu = cfg.imu
@@ -164,6 +175,9 @@ class VehicleEstimator:
         self._f = np.zeros(3)
         self._a = np.zeros(3)
         self._biases = np.zeros(6)  # kept across a reset when sane
+        self._k = None
+        if self.kernel == "compiled":
+            self._k = KernelSteps(self.ukf, self.history, self.updater)
 
     # ---- IMU -------------------------------------------------------------------------------
 
@@ -207,6 +221,16 @@ class VehicleEstimator:
                 return
 
     def _predict(self, t_s: float, dt: float) -> bool:
+        if self._k is not None:
+            status = self._k.predict(t_s, dt, self._u_gyro, self._u_acc, self._every,
+                                     self._linear)  # fmt: skip
+            if status == K.OK:
+                return True
+            if status == K.NOT_POSITIVE_DEFINITE:
+                self._reset("covariance not positive definite")
+            else:
+                self._reset("non-finite state")
+            return False
         ukf = self.ukf
         F = ukf.F
         try:
@@ -267,6 +291,9 @@ class VehicleEstimator:
 
     def _start_interval(self) -> None:
         """The covariance's next interval starts from the current state."""
+        if self._k is not None:
+            self._k.start_interval()
+            return
         self._iv_x[:] = self.ukf.x
         self._iv_P[:] = self.ukf.P
         self._G[:] = self._eye
@@ -311,8 +338,11 @@ class VehicleEstimator:
             return TOO_LATE
         self.sticky &= ~_MOCAP_TOO_LATE
         i = self.history.slot(s)
-        x_c, P_c = self.history.x[i], self.history.P[i]
-        corr = self.updater.correction(x_c, P_c, p_W_M, q_W_M / qn, mc.gate_chi2)
+        if self._k is not None:
+            corr = self._k.correction(i, p_l, [v / qn for v in q_l], mc.gate_chi2)
+        else:
+            x_c, P_c = self.history.x[i], self.history.P[i]
+            corr = self.updater.correction(x_c, P_c, p_W_M, q_W_M / qn, mc.gate_chi2)
         R_used = np.diagonal(self.updater.R_meas)
         old_scale = max(self.noise.scale_p, self.noise.scale_a)
         # The poses gated in a row so far scatter more than a body can move: the MoCap reports
@@ -342,7 +372,9 @@ class VehicleEstimator:
                 else:
                     c.reinits_refused += 1
             return GATED
-        if self._linear:
+        if self._linear and self._k is not None:
+            self._k.carry(s)  # and the filter's state from the head, a new interval
+        elif self._linear:
             carry_linear(self.history, s, corr.B, corr.w)
         else:
             replay(
@@ -352,9 +384,10 @@ class VehicleEstimator:
                 lambda x, P: apply_correction(x, P, corr.dx, corr.B),
                 transition=False,
             )
-        h = self.history.slot(self.history.head)
-        self.ukf.set_state(self.history.x[h], self.history.P[h])
-        self._start_interval()
+        if not (self._linear and self._k is not None):
+            h = self.history.slot(self.history.head)
+            self.ukf.set_state(self.history.x[h], self.history.P[h])
+            self._start_interval()
         if not self._finite():
             self._reset("non-finite state after an update")
             return INVALID
