@@ -56,6 +56,7 @@ class PassiveClock:
 
     def stamp(self, seq: int, arrival_s: float) -> float:
         """Sample time on the host clock of the sample ``seq`` that arrived at ``arrival_s``."""
+        period_s = self.period_s
         if self._seq is None:
             ds = 0
         else:
@@ -64,13 +65,14 @@ class PassiveClock:
                 self._offset_s = -math.inf
                 self.resets += 1
             else:
-                self._offset_s -= self.drift * ds * self.period_s
+                self._offset_s -= self.drift * ds * period_s
         self._seq = seq
-        self._remote_s += ds * self.period_s
-        delay_bound = self._remote_s - arrival_s
-        if delay_bound > self._offset_s:
-            self._offset_s = delay_bound
-        t_s = self._remote_s - self._offset_s
+        remote_s = self._remote_s = self._remote_s + ds * period_s
+        delay_bound = remote_s - arrival_s
+        offset_s = self._offset_s
+        if delay_bound > offset_s:
+            offset_s = self._offset_s = delay_bound
+        t_s = remote_s - offset_s
         if arrival_s - t_s > self.reset_s:
             self._offset_s = delay_bound
             self.resets += 1

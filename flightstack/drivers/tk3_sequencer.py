@@ -34,6 +34,10 @@ class Phase(enum.Enum):
     FAILED = "failed"
 
 
+_TURNING = (Phase.STARTING, Phase.RAMP_UP, Phase.RUNNING, Phase.RAMP_DOWN)
+_SPUN_UP = (Phase.RAMP_UP, Phase.RUNNING, Phase.RAMP_DOWN)  # every motor must spin
+
+
 @dataclass(frozen=True)
 class SequencerConfig:
     n_motors: int
@@ -79,6 +83,8 @@ class Tk3Sequencer:
         self._scale = 0.0
         self._scale_from = 0.0
         self._pending: list[bytes] = []
+        self._min_imu_hz = config.min_rate_ratio * config.imu_rate_hz  # below: a failure
+        self._min_motor_hz = config.min_rate_ratio * config.motor_rate_hz
 
     # --- requests -----------------------------------------------------------------------
 
@@ -105,8 +111,7 @@ class Tk3Sequencer:
         out.imu_present = s.now_s - s.last_imu_s <= cfg.imu_timeout_s
         problem = self._problem(s, out.imu_present)
         out.health = problem or "ok"
-        turning = self.phase in (Phase.STARTING, Phase.RAMP_UP, Phase.RUNNING, Phase.RAMP_DOWN)
-        if problem and turning:
+        if problem and self.phase in _TURNING:
             self._fail(s.now_s, problem, out)
             return out
 
@@ -126,12 +131,7 @@ class Tk3Sequencer:
                 out.frames.append(encode_stop())
                 self._enter(Phase.IDLE, s.now_s)
         out.scale = self._scale
-        out.send_velocity = self.phase in (
-            Phase.STARTING,
-            Phase.RAMP_UP,
-            Phase.RUNNING,
-            Phase.RAMP_DOWN,
-        )
+        out.send_velocity = self.phase in _TURNING
         return out
 
     def _step_starting(self, s: LinkState, out: StepOutput) -> None:
@@ -152,16 +152,16 @@ class Tk3Sequencer:
             for i in range(cfg.n_motors):
                 if s.emergency[i]:
                     return f"motor {i + 1} emergency"
-        if self.phase in (Phase.RAMP_UP, Phase.RUNNING, Phase.RAMP_DOWN) and not all(s.spinning):
+        if self.phase in _SPUN_UP and not all(s.spinning):
             for i in range(cfg.n_motors):
                 if not s.spinning[i]:
                     return f"motor {i + 1} stopped"
         if not imu_present:
             return "imu absent"
-        if s.imu_rate_hz < cfg.min_rate_ratio * cfg.imu_rate_hz:  # False while nan
+        if s.imu_rate_hz < self._min_imu_hz:  # False while nan
             return f"imu rate {s.imu_rate_hz:.0f} Hz"
         for i, r in enumerate(s.motor_rate_hz):
-            if r < cfg.min_rate_ratio * cfg.motor_rate_hz:
+            if r < self._min_motor_hz:
                 return f"motor {i + 1} rate {r:.0f} Hz"
         return ""
 
