@@ -11,6 +11,10 @@ newest IMU sample time, ``healthy`` and ``flags`` per :mod:`flightstack.estimati
 after a reset the last values with ``healthy`` false, so no consumer keeps using an old
 state), ``ee`` (when arm samples exist), and every ``health.report_period_s`` a
 ``ComponentHealth`` of component "ukf" (level, flags, measured IMU rate, counted errors).
+
+Start-up: with ``estimation.kernel: compiled`` the constructor compiles (or loads from the
+cache) every kernel (:func:`flightstack.estimation.kernels.warm_up`), before the daemon can
+arm: no compilation ever happens in flight.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ import numpy as np
 from ..config.estimation import EstimationConfig
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ArmState, ComponentHealth, EePose, Imu, MocapPose, State
-from ..estimation import health
+from ..estimation import health, kernels
 from ..estimation.end_effector import EndEffectorEstimator
 from ..estimation.vehicle import VehicleEstimator
 from ..model.robot_model import RobotModel
@@ -48,6 +52,8 @@ class UkfTask(Task):
     ):
         super().__init__(timing, name)
         self.cfg = cfg
+        if cfg.kernel == "compiled":
+            kernels.warm_up()
         self.vehicle = VehicleEstimator(cfg)
         self.ee = EndEffectorEstimator(model, cfg.end_effector)
         self.untracked = 0  # MoCap frames reported untracked

@@ -61,13 +61,16 @@ def _faulty_data(model, seed: int):
     return truth, at, gyro, acc, vf, tracked, ef, skip
 
 
-def run_task(late_fusion: str = "linear", seed: int = 71) -> dict[str, np.ndarray]:
-    """Every message the task published, as arrays (one row per message)."""
+def run_task(
+    late_fusion: str = "linear", seed: int = 71, kernel: str = "numpy", every_n: int = 1
+) -> dict[str, np.ndarray]:
+    """Every message the task published, as arrays (one row per message). The reference
+    predates the interval covariance (test_decimated.py): ``every_n`` 1 for it."""
     model = build_model(load_robot(ROOT / "config" / "robot" / "othex.yaml"))
     cfg = load_config()
     cfg = dataclasses.replace(cfg, mocap=dataclasses.replace(cfg.mocap, late_fusion=late_fusion))
-    # the reference predates the interval covariance (test_decimated.py): every sample here
-    cfg = dataclasses.replace(cfg, imu=dataclasses.replace(cfg.imu, covariance_every_n=1))
+    cfg = dataclasses.replace(cfg, imu=dataclasses.replace(cfg.imu, covariance_every_n=every_n))
+    cfg = dataclasses.replace(cfg, kernel=kernel)
     truth, at, gyro, acc, vf, tracked, ef, skip = _faulty_data(model, seed)
     bus = InMemoryBus()
     task = UkfTask(TaskTiming(1000.0, 1000.0, 10), model, cfg)
@@ -121,9 +124,10 @@ def reference():
         return {k: z[k] for k in z.files}
 
 
+@pytest.mark.parametrize("kernel", ["numpy", "compiled"])
 @pytest.mark.parametrize("late_fusion", ["linear", "replay"])
-def test_outputs_equal_the_reference_to_rounding(reference, late_fusion):
-    rec = run_task(late_fusion)
+def test_outputs_equal_the_reference_to_rounding(reference, late_fusion, kernel):
+    rec = run_task(late_fusion, kernel=kernel)
     ref = {k.split("/", 1)[1]: v for k, v in reference.items() if k.startswith(late_fusion)}
     assert rec.keys() == ref.keys()
     for key in ("state_t", "state_flags", "ee_t", "health"):
