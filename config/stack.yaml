@@ -9,6 +9,12 @@ executive:
   base_hz: 1000               # Hz, the base tick; every task rate divides it
   report_period_s: 1.0        # s, period of the per-task timing statistics on health/task/*
   spin_us: 400                # us, the wall clock sleeps until this long before a tick, then spins
+  gc_min_slack_us: 300        # us, [0, 1e6]: garbage is collected after a tick only with this left
+  switch_interval_us: 200     # us, [50, 5000]: GIL switch interval (a worker yields the loop)
+  cpu: -1                     # wall clock: the loop thread's CPU (-1: not pinned; systemd: 1)
+  sched_policy: fifo          # other|fifo|rr for the loop thread, where the host allows it
+  sched_priority: 50          # [1, 99] (fifo, rr); reported at start-up, as is what was denied
+  lock_memory: true           # mlockall where the host allows (no page faults in flight)
 
 bus:
   # Zenoh in peer mode, multicast and gossip scouting off: only these endpoints are used.

@@ -21,6 +21,7 @@ from .config.stack import StackConfig
 from .core.bus import Bus, ZenohBus
 from .core.clock import Clock, SimClock, WallClock
 from .core.executive import Executive, Task, TaskTiming, WiringError
+from .core.worker import Worker
 from .core.zenoh_session import open_session
 from .model import build_model
 from .tasks.arm_control import ArmControlTask
@@ -58,6 +59,7 @@ class BuildContext:
     drivers: dict[str, Any] = field(default_factory=dict)
     built: dict[str, Task] = field(default_factory=dict)
     _model: Any = None
+    _worker: Worker | None = None
 
     def model(self):
         """The nominal robot model, built once from the robot file."""
@@ -121,8 +123,17 @@ class BuildContext:
 
         return self._driver(f"EC instrument ({self.cfg.links.ec.device})", make)
 
+    def worker(self) -> Worker:
+        """The daemon's worker for one-shot heavy jobs (trajectories), made once."""
+        if self._worker is None:
+            self._worker = Worker("jobs")
+        return self._worker
+
     def close(self) -> None:
         self.drivers.clear()
+        if self._worker is not None:
+            self._worker.stop()
+            self._worker = None
 
 
 TaskFactory = Callable[[BuildContext, TaskTiming], Task]
@@ -130,7 +141,7 @@ TASK_FACTORIES: dict[str, TaskFactory] = {
     "fc_rx": lambda ctx, t: FcRxTask(t, ctx.fc(), ctx.cfg.links),
     "fc_tx": lambda ctx, t: FcTxTask(t, ctx.fc()),
     "fc_ack": lambda ctx, t: FcAckTask(t, ctx.fc()),
-    "arm_link": lambda ctx, t: ArmLinkTask(t, ctx.arm(), ctx.cfg.links),
+    "arm_link": lambda ctx, t: ArmLinkTask(t, ctx.arm(), ctx.cfg.links, threaded=not ctx.lockstep),
     "mocap_link": lambda ctx, t: MocapLinkTask(t, ctx.mocap(), ctx.cfg.links),
     "ec_link": lambda ctx, t: EcLinkTask(t, ctx.ec(), ctx.cfg.links),
     "ec": lambda ctx, t: make_ec_features_task(t, ctx.cfg.inspection),
@@ -150,6 +161,8 @@ TASK_FACTORIES: dict[str, TaskFactory] = {
         ctx.cfg.links.tk3.ramp_up_s,
         ctx.task("reference_player"),
         ctx.task("controller", required=False),
+        ctx.worker(),
+        ctx.lockstep,
     ),
 }
 

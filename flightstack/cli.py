@@ -64,7 +64,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"flightstack: cannot start: bus {list(cfg.bus.listen)}: {e}", file=sys.stderr)
         return 2
     ex = daemon.executive
+    from .daemon.realtime import apply_realtime
     from .daemon.safe_stop import SafeStop
+
+    rt = apply_realtime(cfg.executive, wall_clock=not args.lockstep)
+    print(f"flightstack: {rt.line()}", file=sys.stderr, flush=True)
 
     built = daemon.context.built
     safe_stop = SafeStop(ex, built.get("flight"), mission=built.get("mission"))

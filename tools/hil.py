@@ -100,7 +100,7 @@ class LinkWatch:
 def expected_rates(stack: dict, scenario: dict) -> dict[str, float]:
     links = stack["links"]
     mocap_hz = float(scenario["mocap"]["rate_hz"])
-    arm_hz = float(stack["tasks"]["arm_link"]["rate_hz"])
+    arm_hz = float(stack["links"]["arm"]["cycle_hz"])
     return {
         "imu": float(links["tk3"]["imu_rate_hz"]),
         "motors/state": float(links["tk3"]["motor_rate_hz"]),

@@ -46,6 +46,14 @@ class ArmSection:
     latency_timer_ms: float = param("ms", 0.5, 20, "SDK packet timeout base (see docs/links.md)")
     velocity_limit_rad_s: float = param("rad/s", 0, 10, "motor commands are clamped to this")
     health_period_s: float = param("s", 0.01, 10, "period of the error/voltage/temperature reads")
+    cycle_hz: float = param(
+        "Hz",
+        1,
+        1000,
+        "bus cycles (sync write + sync read) per second; tasks.arm_link.rate_hz is a multiple",
+        default=100.0,
+        lo_open=True,
+    )
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 from ..core.executive import TaskTiming
 from ..core.validate import from_mapping, param, read_yaml
@@ -37,6 +38,26 @@ class ExecutiveConfig:
     base_hz: float = param("Hz", 100, 10000, "base tick rate; every task rate divides it")
     report_period_s: float = param("s", 0.1, 60, "period of the health statistics")
     spin_us: float = param("us", 0, 5000, "wall clock: spin this long before a tick")
+    gc_min_slack_us: float = param(
+        "us", 0, 1e6, "collect garbage after a tick only if this much is left", default=300.0
+    )
+    switch_interval_us: float = param(
+        "us",
+        50,
+        5000,
+        "Python's GIL switch interval: the longest a thread holds the loop up",
+        default=200.0,
+    )
+    cpu: int = param("-", -1, 1023, "wall clock: pin the loop's thread to this CPU (-1: no)",
+                     default=-1)  # fmt: skip
+    sched_policy: Literal["other", "fifo", "rr"] = param(
+        "-",
+        doc="wall clock: the loop thread's scheduling policy, where the host allows",
+        default="other",
+    )
+    sched_priority: int = param("-", 1, 99, "real-time priority (fifo, rr)", default=50)
+    lock_memory: bool = param("-", doc="wall clock: mlockall, where the host allows",
+                              default=False)  # fmt: skip
 
 
 @dataclass(frozen=True)

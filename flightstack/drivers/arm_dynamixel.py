@@ -11,16 +11,23 @@ transfer time, where ``LATENCY_TIMER`` is a *module-level* constant of
 ``dynamixel_sdk.port_handler`` (16 ms by default, matching an FTDI adapter's default latency
 timer). A pty has no such latency and the robot's FTDI adapter is set to 1 ms (like the tk3
 link), so the driver lowers the constant to ``latency_timer_ms`` (1 ms by default): a servo
-that does not answer then costs ~4 ms instead of ~34 ms. The SDK busy-polls the port while it
-waits (a core spins for that time, and uses the wall clock): another reason to keep it short.
-Since the constant is module-wide, every PortHandler of the process shares it.
+that does not answer then costs ~4 ms instead of ~34 ms. Since the constant is module-wide,
+every PortHandler of the process shares it.
+
+Waiting. The SDK polls the port in a loop until a status packet is complete, on a serial
+port opened with ``timeout=0``: a core spins (holding Python's GIL) for as long as the
+servos take to answer. The driver's port (:class:`BlockingPort`) gives the pyserial port a
+read timeout equal to that packet timeout instead, so each of the SDK's reads sleeps in the
+kernel until the bytes it asks for are there (the SDK asks for no more than the packet's
+length): the same packets, no spinning, and another thread runs meanwhile.
+``DynamixelArm.blocked_s`` counts the time spent waiting so.
 """
 
 from __future__ import annotations
 
 import math
-import select
 import struct
+import time
 from dataclasses import dataclass
 
 import dynamixel_sdk as dxl
@@ -87,6 +94,19 @@ def _signed32(x: int) -> int:
     return x - (1 << 32) if x & 0x80000000 else x
 
 
+class BlockingPort(dxl.PortHandler):
+    """The SDK's port handler, whose reads wait in the kernel (up to the serial port's
+    timeout) instead of returning at once; counts the time spent waiting."""
+
+    blocked_s = 0.0
+
+    def readPort(self, length):  # the SDK's name
+        t0 = time.perf_counter()
+        data = self.ser.read(length)
+        self.blocked_s += time.perf_counter() - t0
+        return data
+
+
 class DynamixelArm:
     def __init__(self, config: ArmConfig) -> None:
         if len(config.servo_ids) != len(config.model_numbers):
@@ -111,9 +131,11 @@ class DynamixelArm:
     def open(self) -> None:
         cfg = self.config
         dxl_port.LATENCY_TIMER = cfg.latency_timer_ms
-        port = dxl.PortHandler(cfg.path)
+        port = BlockingPort(cfg.path)
         try:
             opened = port.openPort() and port.setBaudRate(cfg.baud)
+            if opened:  # setBaudRate made the serial port anew, with timeout=0
+                port.ser.timeout = self._answer_timeout_s
         except Exception as e:  # pyserial raises SerialException, a subclass of OSError
             raise ArmNotResponding(f"cannot open the arm bus {cfg.path}: {e}") from e
         if not opened:
@@ -178,14 +200,7 @@ class DynamixelArm:
     def read_state(self) -> ArmReading | None:
         """Present positions and velocities of every servo, or None (counted) on failure."""
         sr = self._sync_read
-        # txRxPacket would busy-poll the port until the answer (or the timeout): on a 2-core
-        # computer that spin takes the CPU the servos' emulator, or the rest of the stack,
-        # needs. Send, sleep in select() until the first byte is there, then read.
-        result = sr.txPacket()
-        if result == dxl.COMM_SUCCESS:
-            fd = self._port.ser.fileno()
-            select.select([fd], [], [], self._answer_timeout_s)
-            result = sr.rxPacket()
+        result = sr.txRxPacket()  # waits in the kernel (BlockingPort), does not spin
         self.last_comm_result = result
         self.cycles += 1
         if result != dxl.COMM_SUCCESS:
@@ -238,6 +253,11 @@ class DynamixelArm:
                 self._packet.write1ByteTxRx(self._port, servo_id, ADDR_TORQUE_ENABLE, 0)
         self._port.closePort()
         self._port = None
+
+    @property
+    def blocked_s(self) -> float:
+        """Seconds spent waiting for the servos' answers since the bus was opened."""
+        return self._port.blocked_s if self._port is not None else 0.0
 
     def counters(self) -> dict[str, int]:
         return {

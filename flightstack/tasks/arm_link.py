@@ -1,9 +1,18 @@
 """The arm link: goal velocities out (sync write), motor positions and velocities in (sync read).
 
-Each cycle writes the latest ``arm/cmd`` (zero velocity when the command is missing, disabled
-or stale — the servos hold position against gravity with torque on) and then reads the
-present state, published on ``arm/state``; every ``health_period_s`` one servo's error status,
-voltage and temperature is read too. A bus that stops answering is reported on ``health``.
+Each bus cycle (``links.arm.cycle_hz``) writes the latest ``arm/cmd`` (zero velocity when the
+command is missing, disabled or stale — the servos hold position against gravity with torque
+on) and reads the present state, published on ``arm/state``; every ``health_period_s`` one
+servo's error status, voltage and temperature is read too. A bus that stops answering is
+reported on ``health``.
+
+On the wall clock the cycles run on the driver's thread
+(:class:`~flightstack.drivers.arm_thread.ArmBusThread`): the task, at a multiple of the cycle
+rate, publishes each finished cycle as soon as it sees it (stamped when the answer arrived)
+and asks for the next, and never waits for the servos. In lockstep SITL the cycle runs inside
+the task, at a fixed tick (reproducible: the simulator answers from the step the tick's
+acknowledgement made), and the time spent waiting for its answer is declared as
+``wait_s``, not counted against the budget.
 """
 
 from __future__ import annotations
@@ -15,9 +24,11 @@ from ..config.links import ArmSection, LinksConfig
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ArmCmd, ArmState, ComponentHealth
 from ..drivers.arm_dynamixel import MX28_2, MX64_2, ArmConfig, DynamixelArm
+from ..drivers.arm_thread import ArmBusThread, ArmCycle
 
 SERVO_IDS = (1, 2)  # joint 1: MX-64 (2.0), joint 2: MX-28 (2.0)
 COMMAND_STALE_S = 0.5
+HEALTH_PERIOD_S = 0.1
 
 
 def make_arm(section: ArmSection) -> DynamixelArm:
@@ -38,64 +49,105 @@ class ArmLinkTask(Task):
     inputs = ("arm/cmd",)
     outputs = ("arm/state", "health")
 
-    def __init__(self, timing: TaskTiming, arm: DynamixelArm, links: LinksConfig):
+    def __init__(
+        self, timing: TaskTiming, arm: DynamixelArm, links: LinksConfig, threaded: bool = True
+    ):
         super().__init__(timing, "arm_link")
         self.arm = arm
         self.silent_after_s = links.silent_after_s
+        ratio = timing.rate_hz / links.arm.cycle_hz
+        if ratio < 1 or abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError(
+                f"tasks.arm_link.rate_hz {timing.rate_hz:g} is not a multiple of "
+                f"links.arm.cycle_hz {links.arm.cycle_hz:g}"
+            )
+        self._every = round(ratio)
+        self._runs = 0
+        self.bus_thread = ArmBusThread(arm) if threaded else None
         self._voltage = [0.0, 0.0]
         self._temperature = [0.0, 0.0]
         self._hw_error = [0, 0]
         self._last_ok_s = -math.inf
         self._next_health_s = 0.0
+        self.cycle_errors = 0  # cycles that raised (a bus gone): reported, retried
 
     def setup(self, bus: TaskBus) -> None:
         self.sub_cmd = bus.latest("arm/cmd", ArmCmd)
         self.pub_state = bus.publisher("arm/state", ArmState)
         self.pub_health = bus.publisher("health", ComponentHealth)
 
-    def step(self, t_s: float) -> None:
+    def _command(self, t_s: float) -> list[float]:
         cmd = self.sub_cmd.get()
         fresh = cmd is not None and cmd.enable and t_s - cmd.t_pub_s <= COMMAND_STALE_S
-        self.arm.write_velocities(cmd.v_motor.tolist() if fresh else [0.0, 0.0])
-        reading = self.arm.read_state()
-        h = self.arm.poll_health(t_s)
+        return cmd.v_motor.tolist() if fresh else [0.0, 0.0]
+
+    def step(self, t_s: float) -> None:
+        due = self._runs % self._every == 0
+        self._runs += 1
+        if self.bus_thread is not None:
+            cycle = self.bus_thread.take()
+            if cycle is not None:
+                self._on_cycle(cycle, t_s)
+            if due:
+                self.bus_thread.request(self._command(t_s), t_s)
+        elif due:
+            blocked = self.arm.blocked_s
+            self.arm.write_velocities(self._command(t_s))
+            reading = self.arm.read_state()
+            health = self.arm.poll_health(t_s)
+            self.wait_s = self.arm.blocked_s - blocked
+            self._on_cycle(ArmCycle(t_s, t_s, reading, health, 0.0), t_s)
+        if t_s >= self._next_health_s:
+            self._next_health_s = t_s + HEALTH_PERIOD_S
+            self._publish_health(t_s)
+
+    def _on_cycle(self, c: ArmCycle, t_s: float) -> None:
+        if c.error:
+            self.cycle_errors += 1
+        h = c.health
         if h is not None:
             j = SERVO_IDS.index(h.servo_id)
             self._voltage[j], self._temperature[j] = h.voltage_v, h.temperature_c
             self._hw_error[j] = h.hardware_error
-        if reading is not None:
+        if c.reading is not None:
             self._last_ok_s = t_s
             self.pub_state.publish(
                 ArmState(
                     t_s,
-                    t_s,
-                    q_motor=reading.position_rad,
-                    v_motor=reading.velocity_rad_s,
+                    c.t_sample_s,
+                    q_motor=c.reading.position_rad,
+                    v_motor=c.reading.velocity_rad_s,
                     voltage_v=self._voltage,
                     temperature_c=self._temperature,
                     hw_error=self._hw_error,
                     ok=True,
                 )
             )
-        if t_s >= self._next_health_s:
-            self._next_health_s = t_s + 0.1
-            silent = t_s - self._last_ok_s > self.silent_after_s
-            bad = silent or any(self._hw_error)
-            c = self.arm.counters()
-            self.pub_health.publish(
-                ComponentHealth(
-                    t_s,
-                    t_s,
-                    component="arm",
-                    level=ComponentHealth.FAILED if bad else ComponentHealth.OK,
-                    flags=int(silent) | (int(any(self._hw_error)) << 1),
-                    rate_hz=self.timing.rate_hz if not silent else 0.0,
-                    errors=c["write_failures"] + c["read_failures"] + c["health_failures"],
-                    text="silent" if silent else f"hw_error {self._hw_error}",
-                )
+
+    def _publish_health(self, t_s: float) -> None:
+        silent = t_s - self._last_ok_s > self.silent_after_s
+        bad = silent or any(self._hw_error)
+        c = self.arm.counters()
+        skips = self.bus_thread.busy_skips if self.bus_thread is not None else 0
+        self.pub_health.publish(
+            ComponentHealth(
+                t_s,
+                t_s,
+                component="arm",
+                level=ComponentHealth.FAILED if bad else ComponentHealth.OK,
+                flags=int(silent) | (int(any(self._hw_error)) << 1),
+                rate_hz=self.timing.rate_hz / self._every if not silent else 0.0,
+                errors=c["write_failures"]
+                + c["read_failures"]
+                + c["health_failures"]
+                + self.cycle_errors,
+                text="silent" if silent else f"hw_error {self._hw_error} busy {skips}",
             )
+        )
 
     def shutdown(self) -> None:
+        if self.bus_thread is not None:
+            self.bus_thread.stop()
         try:
             self.arm.close()  # zero velocity, then close
         except Exception as e:  # the bus is already gone (cable pulled, simulator ended)

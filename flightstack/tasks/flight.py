@@ -13,6 +13,15 @@ the tick; and it resets the controller's integrals when the climb starts
 (:meth:`ControllerTask.reset_integrals`). Those two are method calls on the tasks it is built
 with, like a mission's calls to the player.
 
+**No trajectory is made in a tick.** Generating one (take-off, landing: the tip model over
+hundreds of knots) and the player's check of it take milliseconds to tens of them. The
+sequence's generators are wrapped (:class:`_DeferredTrajectories`) so that each generation is
+a job on the daemon's worker (:mod:`flightstack.core.worker`), and every trajectory to play —
+made here or given — is checked there too; the player keeps playing the old reference
+meanwhile, and the sequence sees nothing as *played* while a job is pending. The result is
+handed to the player at the first cycle after the request that finds it done (on the wall
+clock), or at exactly the next cycle, waiting for it if need be (lockstep: reproducible).
+
 **Commands.** :meth:`FlightTask.command` (TAKEOFF, LAND, STOP, EMERGENCY_STOP) until a
 ``flight/command`` topic exists; with ``flight.auto_takeoff`` the sequence flies once by
 itself when ready (``flight.ready_time_s`` of healthy, fresh inputs).
@@ -41,6 +50,7 @@ from ..control.flight_sequence import (
 from ..control.flight_trajectories import FlightTrajectories, TipModel
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ArmState, EePose, Event, MotorControl, MotorState, State
+from ..core.worker import Job, Worker
 from ..model.arm import joint_pos_from_motor
 from ..model.robot_model import RobotModel
 from ..reference.generators import MotionLimits
@@ -49,6 +59,40 @@ from .controller import ControllerTask, is_fresh
 from .reference_player import ReferencePlayerTask
 
 SPINNING, EMERGENCY = 0x20, 0x80  # MotorState.status bits
+JOB_TIMEOUT_S = 30.0  # lockstep: a job that takes longer is a fault, not a wait
+
+
+class _Generation:
+    """A trajectory the sequence asked for, not made yet: the call that makes it."""
+
+    __slots__ = ("args", "fn")
+
+    def __init__(self, fn, args):
+        self.fn, self.args = fn, args
+
+    def make(self) -> Trajectory:
+        return self.fn(*self.args)
+
+
+class _DeferredTrajectories:
+    """The sequence's :class:`FlightTrajectories` whose generators return a
+    :class:`_Generation` (the sequence passes trajectories through untouched); everything
+    else (the tip model, offsets) is the generator's own."""
+
+    def __init__(self, inner: FlightTrajectories):
+        self._inner = inner
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
+
+    def ground_hold(self, *args) -> _Generation:
+        return _Generation(self._inner.ground_hold, args)
+
+    def takeoff(self, *args) -> _Generation:
+        return _Generation(self._inner.takeoff, args)
+
+    def landing(self, *args) -> _Generation:
+        return _Generation(self._inner.landing, args)
 
 
 class FlightTask(Task):
@@ -65,6 +109,8 @@ class FlightTask(Task):
         ramp_up_s: float,
         player: ReferencePlayerTask,
         controller: ControllerTask | None,
+        worker: Worker,
+        lockstep: bool,
         name: str | None = None,
     ):
         super().__init__(timing, name)
@@ -72,6 +118,10 @@ class FlightTask(Task):
         self.cfg = cfg
         self.player = player
         self.controller = controller
+        self.worker = worker
+        self.lockstep = lockstep
+        self._job: Job | None = None  # the trajectory being made or checked
+        self.jobs_late = 0  # wall clock: cycles that found the job not done yet
         ref = control_cfg.reference
         self.seq = FlightSequence(
             SequenceParams(
@@ -89,12 +139,14 @@ class FlightTask(Task):
                 ramp_up_s=ramp_up_s,
                 ramp_margin_s=1.0 / timing.rate_hz,
             ),
-            FlightTrajectories(
-                model,
-                MotionLimits.from_config(ref),
-                float(ref.sample_hz),
-                float(ref.landing_speed_m_s),
-                float(ref.touchdown_depth_m),
+            _DeferredTrajectories(
+                FlightTrajectories(
+                    model,
+                    MotionLimits.from_config(ref),
+                    float(ref.sample_hz),
+                    float(ref.landing_speed_m_s),
+                    float(ref.touchdown_depth_m),
+                )
             ),
         )
         self._given: Trajectory | None = None  # the trajectory last handed to the player
@@ -130,26 +182,53 @@ class FlightTask(Task):
 
     def fly(self, traj: Trajectory) -> None:
         """Play ``traj`` from the hover; it must start at the pose held. Raises
-        TrajectoryError (wrong phase, wrong start; the player's checks come at the next
+        TrajectoryError (wrong phase, wrong start; the player's checks come after the next
         cycle and, if they fail, the hover is kept)."""
         self.seq.fly(traj, self.player.last)
+
+    @property
+    def busy(self) -> bool:
+        """A trajectory is being made or checked (nothing counts as played meanwhile)."""
+        return self._job is not None
 
     # ---- one cycle --------------------------------------------------------------------------
 
     def step(self, t_s: float) -> None:
-        out = self.seq.step(self._inputs(t_s))
+        inputs = self._inputs(t_s)  # nothing is played while a job is pending
+        job, self._job = self._job, None
+        out = self.seq.step(inputs)
+        if job is not None and out.play is None:  # a newer request replaces an older one
+            out = self._hand_over(t_s, job, out)
         if out.play is not None:
-            try:
-                self.player.play(out.play)
-                self._given = out.play
-            except TrajectoryError as e:
-                self._emit(t_s, out.events)
-                out = self.seq.refused(t_s, str(e))
+            self._job = self.worker.submit("flight trajectory", self._prepare, out.play)
         if out.reset_integrals and self.controller is not None:
             self.controller.reset_integrals()
         if out.motor is not Motor.NONE:
             self.pub_control.publish(MotorControl(t_s, t_s, action=int(out.motor)))
         self._emit(t_s, out.events)
+
+    def _prepare(self, play: Trajectory | _Generation) -> Trajectory:
+        """On the worker: make the trajectory if it is a request, then check it."""
+        traj = play.make() if isinstance(play, _Generation) else play
+        self.player.check(traj)
+        return traj
+
+    def _hand_over(self, t_s: float, job: Job, out: FlightOutput) -> FlightOutput:
+        """Give the job's trajectory to the player, if done (lockstep: wait for it)."""
+        if self.lockstep and not job.wait(JOB_TIMEOUT_S):
+            raise RuntimeError(f"flight: a trajectory job took over {JOB_TIMEOUT_S:g} s")
+        if not job.done:
+            self.jobs_late += 1
+            self._job = job
+            return out
+        try:
+            traj = job.result()
+        except TrajectoryError as e:
+            self._emit(t_s, out.events)
+            return self.seq.refused(t_s, str(e))
+        self.player.queue(traj)
+        self._given = traj
+        return out
 
     def _inputs(self, t_s: float) -> FlightInputs:
         stale = self.cfg.stale_s
@@ -165,7 +244,7 @@ class FlightTask(Task):
         motors_ok = is_fresh(mot, t_s, stale)
         status = mot.status if mot is not None else np.zeros(6, dtype=np.uint8)
         p = self.player
-        played = self._given is not None and p.has_played(self._given)
+        played = self._job is None and self._given is not None and p.has_played(self._given)
         return FlightInputs(
             t_s=t_s,
             ready=bool(state_ok and ee_ok and arm_ok),

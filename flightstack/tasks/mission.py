@@ -10,7 +10,9 @@ failsafe) and ``events``.
 It acts through the flight task, like the flight task acts through the player:
 ``FlightTask.command`` (take-off, land, stop) and ``FlightTask.fly`` (the transfer, the plan,
 a re-approach, a failsafe's retreat; trajectories built by :mod:`flightstack.mission.maneuvers`).
-It must run before the flight task in the tick (``order``).
+A maneuver's trajectory is made on the daemon's worker (:mod:`flightstack.core.worker`), never
+inside a tick, and handed to the flight task at a later cycle (the next one in lockstep);
+nothing counts as played meanwhile.
 
 **The plan** is read from ``mission.plan_file`` (written by ``flightstack plan``) or, when
 that is empty, planned at start-up from ``mission.mission_file`` (about 1.5 s, before the
@@ -45,6 +47,7 @@ from ..core.msgs import (
     Reference,
     State,
 )
+from ..core.worker import Job, Worker
 from ..mission.machine import (
     FINAL,
     OWN_SEGMENTS,
@@ -66,6 +69,7 @@ from .flight import FlightTask
 
 INF = math.inf
 STATUS_PERIOD_S = 0.1  # s, ``mission`` between changes
+JOB_TIMEOUT_S = 30.0  # lockstep: making a maneuver longer than this is a fault, not a wait
 OPERATOR = {
     MissionCommand.START: Operator.START,
     MissionCommand.ABORT: Operator.ABORT,
@@ -113,9 +117,14 @@ class MissionTask(Task):
         calibration_loaded: bool,
         stale_s: float,
         touchdown_depth_m: float = 0.05,
+        worker: Worker | None = None,
+        lockstep: bool = True,
         name: str | None = None,
     ):
         super().__init__(timing, name)
+        self.worker = worker if worker is not None else Worker("mission")
+        self.lockstep = lockstep
+        self._job: tuple[Maneuver, Job] | None = None  # a maneuver being made
         self.cfg = cfg
         self.mission = mission
         self.plan = plan
@@ -198,6 +207,7 @@ class MissionTask(Task):
         faults = self.monitor.update(measured) if watching else ()
         ec = self.sub["ec"].get()
         ec_contact = bool(ec is not None and t_s - ec.t_sample_s <= self.stale_s and ec.contact)
+        self._take_maneuver(t_s)
         segment, plan_t = self._segment(t_s)
         preflight = m.phase is MissionPhase.PREFLIGHT
         ops = tuple(OPERATOR[c.action] for c in self.q_cmd.drain() if c.action in OPERATOR)
@@ -207,7 +217,10 @@ class MissionTask(Task):
                 t_s=t_s,
                 flight=self.flight.phase,
                 flight_failure=self.flight.seq.failure,
-                played=self._flying is not None and self.flight.player.has_played(self._flying),
+                played=self._job is None
+                and not self.flight.busy
+                and self._flying is not None
+                and self.flight.player.has_played(self._flying),
                 segment=segment,
                 plan_time_s=plan_t,
                 preflight_failures=self._preflight(t_s) if preflight else (),
@@ -353,10 +366,47 @@ class MissionTask(Task):
     def _fly(
         self, t_s: float, maneuver: Maneuver, resume_at_s: float, descend: bool, fold: bool
     ) -> None:
+        """Start making the maneuver's trajectory on the worker (a newer one replaces it)."""
         held = self.flight.player.last
         if held is None:
             self._event(t_s, Event.ERROR, f"{maneuver.value}: no reference held")
             return
+        touchdown = self._touchdown_z() if descend else None
+        job = self.worker.submit(
+            maneuver.value, self._make, maneuver, held, resume_at_s, touchdown, fold
+        )
+        self._job = (maneuver, job)
+
+    def _take_maneuver(self, t_s: float) -> None:
+        """Hand the maneuver made on the worker to the flight task: at the first cycle that
+        finds it done (wall clock), at the cycle after the request (lockstep, waiting)."""
+        if self._job is None:
+            return
+        maneuver, job = self._job
+        if self.lockstep and not job.wait(JOB_TIMEOUT_S):
+            raise RuntimeError(f"mission: making {maneuver.value} took over {JOB_TIMEOUT_S:g} s")
+        if not job.done:
+            return
+        self._job = None
+        try:
+            traj, offset = job.result()
+            self.flight.fly(traj)
+        except TrajectoryError as e:
+            self._event(t_s, Event.ERROR, f"{maneuver.value} refused: {e}")
+            if maneuver is Maneuver.RETREAT:  # the vehicle lands from where it is
+                self.flight.command(Command.LAND)
+            return
+        self._flying, self._plan_offset = traj, offset
+
+    def _make(
+        self,
+        maneuver: Maneuver,
+        held,
+        resume_at_s: float,
+        touchdown_z: float | None,
+        fold: bool,
+    ) -> tuple[Trajectory, float | None]:
+        """On the worker: the maneuver's trajectory and its offset in the plan (pure)."""
         g, plan = self.gen, self.plan.trajectory
         offset: float | None = None
         if maneuver is Maneuver.TRANSFER:
@@ -378,16 +428,9 @@ class MissionTask(Task):
                 fs.retreat_hold_s,
                 fs.backoff_m,
                 fs.near_surface_m,
-                self._touchdown_z() if descend else None,
+                touchdown_z,
             )
-        try:
-            self.flight.fly(traj)
-        except TrajectoryError as e:
-            self._event(t_s, Event.ERROR, f"{maneuver.value} refused: {e}")
-            if maneuver is Maneuver.RETREAT:  # the vehicle lands from where it is
-                self.flight.command(Command.LAND)
-            return
-        self._flying, self._plan_offset = traj, offset
+        return traj, offset
 
     def _touchdown_z(self) -> float | None:
         """The vehicle's height pressed on the ground it took off from (as its landing)."""
@@ -452,11 +495,10 @@ def make_mission_task(ctx, timing: TaskTiming) -> MissionTask:
     mission = load_mission(cfg.mission_file)
     plan = load_plan(cfg, mission, ctx)
     links = ctx.cfg.links
-    arm_timing = ctx.cfg.tasks.get("arm_link")
     expected = {
         "imu": float(links.tk3.imu_rate_hz),
         "mocap": float(cfg.preflight.mocap_rate_hz),
-        "arm": float(arm_timing.rate_hz) if arm_timing is not None else 0.0,
+        "arm": float(links.arm.cycle_hz) if "arm_link" in ctx.cfg.tasks else 0.0,
         "ec": float(links.ec.rate_hz),
     }
     ref = ctx.cfg.control.reference
@@ -474,4 +516,6 @@ def make_mission_task(ctx, timing: TaskTiming) -> MissionTask:
         calibration_loaded=ctx.task("ec", required=False) is not None,
         stale_s=ctx.cfg.flight.stale_s,
         touchdown_depth_m=float(ref.touchdown_depth_m),
+        worker=ctx.worker(),
+        lockstep=ctx.lockstep,
     )

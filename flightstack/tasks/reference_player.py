@@ -55,9 +55,18 @@ class ReferencePlayerTask(Task):
 
     def play(self, trajectory: Trajectory, t_start_s: float | None = None) -> None:
         """Queue ``trajectory`` to start at ``t_start_s`` (None: the next tick)."""
+        self.check(trajectory)
+        self.queue(trajectory, t_start_s)
+
+    def check(self, trajectory: Trajectory) -> None:
+        """Raise TrajectoryError if ``trajectory`` may not be played (the checks of
+        :meth:`play`; pure, milliseconds for a long one: callers may run it in a worker)."""
         problems = check_trajectory(self.model, trajectory)
         if problems:
             raise TrajectoryError("trajectory refused: " + "; ".join(problems))
+
+    def queue(self, trajectory: Trajectory, t_start_s: float | None = None) -> None:
+        """:meth:`play` for a trajectory that passed :meth:`check`."""
         self._pending = (trajectory, t_start_s)
 
     @property
