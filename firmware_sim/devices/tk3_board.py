@@ -201,6 +201,9 @@ class Tk3Board:
         self._period_us = {"I": 0, "C": 0, "M": 0, "B": 0}
         self._next_us = {"I": 0, "C": 0, "M": 0, "B": 0}
         self._seq = {"I": 0, "C": 0, "B": 0}
+        # I frames emitted since start: frame n carries seq n & 0xFF (truth.csv's imu_frames,
+        # which maps the plant's time onto a wall-clock stack's, README "truth")
+        self.imu_frames = 0
         self._motor_seq = [0] * self.config.n_motors
         self._last_cmd_s = -math.inf
         self._imu_values = bytes(12)  # acc and gyro as packed in the I frame
@@ -444,6 +447,7 @@ class Tk3Board:
             self._schedule("I", now_us)
             seq = self._seq["I"]
             self._seq["I"] = (seq + 1) & 0xFF
+            self.imu_frames += 1
             body = b"I" + _SEQ[seq] + self._imu_values
             if _NEEDS_ESCAPE.search(body) is None:
                 out += b"^" + body + b"$"

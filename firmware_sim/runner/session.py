@@ -220,7 +220,7 @@ class Session:
         plant.step()
         em = self.wiring.after_step()
         if self.truth is not None and self.truth.due(plant.k):
-            self.truth.write(plant.truth())
+            self.truth.write(plant.truth(), self.board.imu_frames)
         return em
 
     def emit(self, em) -> None:

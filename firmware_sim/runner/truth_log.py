@@ -3,7 +3,7 @@
 One header line names every column with its unit, ``name[unit]`` (vectors get a component
 suffix: ``_x _y _z`` for 3-vectors, ``_w _x _y _z`` for quaternions, ``_1 _2 ...`` otherwise),
 then one row per 10 ms of simulated time. The columns are whatever :class:`Truth` offers (its
-fields, in order), so new truth fields appear without a change here; units come from the table
+fields, in order), so new truth fields appear without a change here, then ``imu_frames``; units come from the table
 below, or from the field name's suffix. The file is flushed every simulated second and every
 wall-clock second, and closed cleanly on stop.
 """
@@ -102,10 +102,13 @@ class TruthLog:
             size = len(_flat(getattr(truth, name)))
             unit = unit_of(name, size)
             cols += [f"{c}[{unit}]" for c in _components(name, size)]
+        cols.append("imu_frames[count]")
         self._file.write(",".join(cols) + "\n")
         self._row_format = ",".join(["%.9g"] * len(cols)) + "\n"  # (as f"{v:.9g}", at once)
 
-    def write(self, truth) -> None:
+    def write(self, truth, imu_frames: int = 0) -> None:
+        """One row: ``truth``'s fields, then ``imu_frames`` (the tk3 board's I frames sent
+        so far: the last one carried seq ``(imu_frames - 1) & 0xFF``)."""
         if self._fields is None:
             self._header(truth)
         values = []
@@ -115,6 +118,7 @@ class TruthLog:
                 values += v.ravel().tolist()
             else:
                 values += _flat(v)
+        values.append(imu_frames)
         self._file.write(self._row_format % tuple(values))
         self._rows += 1
         self.rows_written += 1
