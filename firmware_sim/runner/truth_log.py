@@ -3,9 +3,9 @@
 One header line names every column with its unit, ``name[unit]`` (vectors get a component
 suffix: ``_x _y _z`` for 3-vectors, ``_w _x _y _z`` for quaternions, ``_1 _2 ...`` otherwise),
 then one row per 10 ms of simulated time. The columns are whatever :class:`Truth` offers (its
-fields, in order), so new truth fields appear without a change here, then ``imu_frames``; units come from the table
-below, or from the field name's suffix. The file is flushed every simulated second and every
-wall-clock second, and closed cleanly on stop.
+fields, in order), so new truth fields appear without a change here, then ``imu_frames``;
+units come from the table below, or from the field name's suffix. The file is flushed every
+simulated second and every wall-clock second, and closed cleanly on stop.
 """
 
 from __future__ import annotations
