@@ -19,7 +19,12 @@ Definitions (``docs/mission.md``):
   the mission planned (the ``plan:`` event of the mission task);
 - ``weld_rms_error_mm`` / ``weld_max_error_mm``: the weld line against the true weld plane;
 - ``stack_cpu_per_sim_s``: the stack process's CPU time (``health/process``) per simulated
-  second, from the first mission report to the last; ``overruns``: the executive's count.
+  second, from the first mission report to the last; ``overruns``: the executive's count;
+- ``realtime``: the executive's own figures since start (``health/group/*``,
+  ``health/task/*``, ``health/executive``, their last reports): per rate group the periods
+  due and missed (``slip_ratio``) and the tick lateness p50/p99/max; per task its exec p99
+  and max against its budget (``over_budget``: the p99 above it), and the garbage
+  collections. On the wall clock ``sim_time_s`` is the plant's time (the truth's ``t_s``).
 """
 
 from __future__ import annotations
@@ -136,6 +141,53 @@ def timing_figures(src: LogSource) -> dict[str, Any]:
             out["stack_cpu_per_sim_s"] = float((cs[-1] - cs[0]) / (ts[-1] - ts[0]))
     if src.has("health/executive"):
         out["overruns"] = int(np.asarray(src.topic("health/executive")["overruns"])[-1])
+    out["realtime"] = realtime_figures(src)
+    return out
+
+
+def _last(cols, name: str):
+    v = np.asarray(cols[name])[-1]
+    return v.item() if hasattr(v, "item") else v
+
+
+def realtime_figures(src: LogSource) -> dict[str, Any]:
+    """The executive's real-time figures since start, from their last reports in the log."""
+    groups, tasks = {}, {}
+    for topic in src.topics():
+        if topic.startswith("health/group/"):
+            g = src.topic(topic)
+            periods, slips = int(_last(g, "periods")), int(_last(g, "slips"))
+            groups[topic.rsplit("/", 1)[1]] = {
+                "rate_hz": float(_last(g, "rate_hz")),
+                "tasks": str(_last(g, "tasks")),
+                "periods": periods,
+                "slips": slips,
+                "slip_ratio": slips / periods if periods else 0.0,
+                "late_p50_us": float(_last(g, "late_p50_us")),
+                "late_p99_us": float(_last(g, "late_p99_us")),
+                "late_max_us": float(_last(g, "late_max_us")),
+            }
+        elif topic.startswith("health/task/"):
+            t = src.topic(topic)
+            if "exec_p99_run_us" not in t:  # a log from before the run-long figures
+                continue
+            budget, p99 = float(_last(t, "budget_us")), float(_last(t, "exec_p99_run_us"))
+            tasks[topic.rsplit("/", 1)[1]] = {
+                "budget_us": budget,
+                "exec_p99_us": p99,
+                "exec_max_us": float(_last(t, "exec_max_run_us")),
+                "over_budget": p99 > budget,
+                "overruns": int(_last(t, "overruns")),
+                "runs": int(_last(t, "runs")),
+            }
+    groups = dict(sorted(groups.items(), key=lambda kv: -kv[1]["rate_hz"]))
+    out: dict[str, Any] = {"groups": groups, "tasks": dict(sorted(tasks.items()))}
+    if src.has("health/executive"):
+        ex = src.topic("health/executive")
+        out["clock"] = str(_last(ex, "clock"))
+        if "gc_runs" in ex:
+            out["gc_runs"] = int(_last(ex, "gc_runs"))
+            out["gc_max_us"] = float(_last(ex, "gc_max_us"))
     return out
 
 
@@ -156,7 +208,9 @@ def mission_metrics(src: LogSource, weld_map: dict | None) -> dict[str, Any]:
     for topic in ("mission", "truth", "ref"):
         if not src.has(topic):
             raise LogFormatError(f"{src.name}: no '{topic}' topic: not a SITL mission log")
-    t_end = float(np.asarray(src.topic("truth")["t_pub_s"])[-1])
+    truth = src.topic("truth")
+    clock = ((src.meta.get("truth") or {}).get("clock") or {}).get("clock", "sim")
+    t_end = float(np.asarray(truth["t_s" if clock == "wall" else "t_pub_s"])[-1])
     m: dict[str, Any] = {"outcome": outcome(src), "sim_time_s": t_end}
     m.update(scan_figures(src))
     m.update(weld_figures(weld_map, passes_expected(src)))

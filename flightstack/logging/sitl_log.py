@@ -19,8 +19,10 @@ IMU frame is tick 0), and the IMU frame of tick ``k`` carries the plant state af
 ``k + 1``: the stack time of a truth row is its plant time minus one physics step,
 ``t_stack = t_s - PLANT_MINUS_STACK_S`` (README, lockstep; ``tests/logging/test_sitl_log.py``
 checks it on a real run: the truth and the estimate agree to a fraction of a millimetre at
-matched stamps, and worse one tick either side). A log on the wall clock (real-time SITL) has
-no such relation and is refused.
+matched stamps, and worse one tick either side). On the wall clock (real-time SITL, HIL) the
+truth is placed on the stack's clock through the tk3 IMU frames' sequence numbers
+(:mod:`.truth_clock`); ``meta_json.truth.clock`` says how (its ``wraps``, the frames seen and
+the alignment's residual), and the rows outside the frames the stack received are left out.
 
 :func:`resolved_scenario_text` gives the scenario YAML with ``extends`` merged and the seed of
 the run, for the caller that has only the scenario's name.
@@ -40,6 +42,7 @@ import numpy as np
 import yaml
 
 from . import ulog
+from .truth_clock import TruthClockError, wall_clock_map
 
 PLANT_MINUS_STACK_S = 1e-3  # one physics step (1 kHz): see the module docstring
 TRUTH_FORMAT = "truth"
@@ -74,7 +77,17 @@ def write_sitl_log(
     scenario = _scenario(scenario_text)
     log = _StackLog(stack_ulog)
     names, units, rows = read_truth_csv(truth_csv)
-    t_stack = rows[:, 0] - plant_minus_stack_s
+    clock: dict[str, Any] = {"clock": "sim", "plant_minus_stack_s": plant_minus_stack_s}
+    if log.clock == "sim":
+        t_stack = rows[:, 0] - plant_minus_stack_s
+    else:
+        try:
+            t_stack, keep, clock = wall_clock_map(stack_ulog, names, rows)
+        except TruthClockError as e:
+            raise SitlLogError(f"{truth_csv}: on the {log.clock} clock: {e}") from None
+        rows, t_stack = rows[keep], t_stack[keep]
+        if not np.all(np.diff(t_stack) > 0.0):
+            raise SitlLogError(f"{truth_csv}: the mapped truth times do not increase")
     stamps = np.rint(t_stack * 1e6).astype(np.int64)
     if stamps[0] < 0:
         raise SitlLogError(f"{truth_csv}: first row at t_s = {rows[0, 0]:g} s is before the stack")
@@ -84,7 +97,8 @@ def write_sitl_log(
         "pipe": _pipe(scenario),
         "units": dict(zip(names, units, strict=True)),
         "rate_hz": _rate_hz(rows[:, 0]),
-        "plant_minus_stack_s": plant_minus_stack_s,
+        "plant_minus_stack_s": plant_minus_stack_s if log.clock == "sim" else None,
+        "clock": clock,
         "source": truth_csv.name,
     }
     fields = ["uint64_t timestamp", "double t_pub_s", "double t_sample_s"]
@@ -173,11 +187,9 @@ class _StackLog:
         self.end = pos
         if self.data_start < 0:
             raise SitlLogError(f"{path}: no data section (the stack logged nothing)")
-        if clock != "sim":
-            raise SitlLogError(
-                f"{path}: logged on the {clock or 'unknown'} clock: the truth's simulated time "
-                "matches the stack's clock only in lockstep (clock 'sim')"
-            )
+        if clock not in ("sim", "wall"):
+            raise SitlLogError(f"{path}: logged on the {clock or 'unknown'} clock")
+        self.clock = clock
         self._offsets = np.array([*offsets, self.end], dtype=np.int64)
         self._stamps = np.array(stamps, dtype=np.int64)  # non-decreasing
 

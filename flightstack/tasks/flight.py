@@ -35,6 +35,8 @@ an emergency stop after ``flight.motor_stop_timeout_s``).
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from ..config.flight import FlightConfig
@@ -215,8 +217,11 @@ class FlightTask(Task):
 
     def _hand_over(self, t_s: float, job: Job, out: FlightOutput) -> FlightOutput:
         """Give the job's trajectory to the player, if done (lockstep: wait for it)."""
-        if self.lockstep and not job.wait(JOB_TIMEOUT_S):
-            raise RuntimeError(f"flight: a trajectory job took over {JOB_TIMEOUT_S:g} s")
+        if self.lockstep:  # a wait the wall clock does not have: not this task's cost
+            t0 = time.perf_counter()
+            if not job.wait(JOB_TIMEOUT_S):
+                raise RuntimeError(f"flight: a trajectory job took over {JOB_TIMEOUT_S:g} s")
+            self.wait_s += time.perf_counter() - t0
         if not job.done:
             self.jobs_late += 1
             self._job = job

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -383,8 +384,13 @@ class MissionTask(Task):
         if self._job is None:
             return
         maneuver, job = self._job
-        if self.lockstep and not job.wait(JOB_TIMEOUT_S):
-            raise RuntimeError(f"mission: making {maneuver.value} took over {JOB_TIMEOUT_S:g} s")
+        if self.lockstep:  # a wait the wall clock does not have: not this task's cost
+            t0 = time.perf_counter()
+            if not job.wait(JOB_TIMEOUT_S):
+                raise RuntimeError(
+                    f"mission: making {maneuver.value} took over {JOB_TIMEOUT_S:g} s"
+                )
+            self.wait_s += time.perf_counter() - t0
         if not job.done:
             return
         self._job = None
