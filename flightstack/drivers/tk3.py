@@ -4,7 +4,8 @@ Framing: ``^`` starts a frame, ``$`` ends it, ``!`` aborts it; inside a frame th
 ``^ $ \\ !`` are sent as ``\\`` + the byte bitwise-inverted. There is no checksum: integrity
 comes from the exact length of each message type and from 8-bit sequence numbers. Payload
 (type byte included) ≤ 64 bytes; integers big-endian. Since an escaped byte is never a framing
-byte, frames are found with ``bytes.find`` over the buffer, not byte by byte.
+byte, frames are found with ``bytes.find`` over the buffer, not byte by byte; a read of whole
+frames back to back (the usual one) is recognised by one regular expression and split at once.
 
 Units on Mikrokopter-based boards (what the emulator speaks): IMU acceleration in 1e-3 m/s²
 and angular velocity in 1e-3 rad/s (int16), magnetic field in 1e-8 T, motor current in mA,
