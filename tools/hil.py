@@ -35,7 +35,7 @@ from flightstack.core.msgs import ComponentHealth, MessageFormatError, decode_an
 from flightstack.core.zenoh_session import open_session
 
 ROOT = Path(__file__).resolve().parents[1]
-MIN_RATE_RATIO = 0.8  # the tk3 link's own rule for a healthy stream
+MIN_RATE_RATIO = 0.95  # of the configured rate, every link (issue 16: the whole stack keeps up)
 
 
 def free_port(kind: int) -> int:
@@ -60,6 +60,10 @@ class LinkWatch:
             self.session.declare_subscriber(f"{namespace}/{t}", self._cb(t)) for t in self.TOPICS
         ]
         self.subs.append(self.session.declare_subscriber(f"{namespace}/health", self._on_health))
+        self.groups: dict[str, list] = {}  # rate group -> [first report in the window, last]
+        self.subs.append(
+            self.session.declare_subscriber(f"{namespace}/health/group/*", self._on_group)
+        )
         self.t0: float | None = None
 
     def _cb(self, topic: str):
@@ -85,11 +89,23 @@ class LinkWatch:
             with self.lock:
                 self.health[m.component] = m
 
+    def _on_group(self, sample) -> None:
+        try:
+            m = decode_any(sample.payload.to_bytes())
+        except MessageFormatError:
+            return
+        key = str(sample.key_expr).rsplit("/", 1)[1]
+        with self.lock:
+            if self.t0 is not None:
+                first = self.groups.get(key, [m, m])[0]
+                self.groups[key] = [first, m]
+
     def start_window(self) -> None:
         with self.lock:
             self.t0 = time.monotonic()
             self.count = dict.fromkeys(self.TOPICS, 0)
             self.latency = {t: [] for t in self.TOPICS}
+            self.groups = {}
 
     def close(self) -> None:
         for s in self.subs:
@@ -136,6 +152,14 @@ def verdict(watch: LinkWatch, seconds: float, rates: dict[str, float]) -> tuple[
             ok &= good
             rows.append(f"{name:<8} level {h.level} errors {h.errors:<6} {h.text}  "
                         f"{'ok' if good else 'FAIL'}")  # fmt: skip
+        rows.append("")
+        for key, (a, b) in sorted(watch.groups.items(), key=lambda kv: -kv[1][1].rate_hz):
+            periods, slips = b.periods - a.periods, b.slips - a.slips
+            share = slips / periods if periods else 0.0
+            rows.append(
+                f"executive {key:<7} periods missed {100 * share:6.3f} % of {periods:<7} "
+                f"lateness p99 {b.late_p99_us:6.0f} us (since start)"
+            )
     return ok, "\n".join(rows)
 
 

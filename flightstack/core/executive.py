@@ -511,8 +511,8 @@ class Executive:
             self._report_topic(self._topics_to_report[i], t_s)
 
     def _report_group(self, g: _RateGroup, t_s: float) -> None:
-        g.periods = sum(r.n + r.slips for r in g.runs)
-        g.slips = sum(r.slips for r in g.runs)
+        g.periods = max(r.n + r.slips for r in g.runs)
+        g.slips = max(r.slips for r in g.runs)
         self._pub_groups[g.key].publish(g.report(t_s))
 
     def realtime_figures(self) -> dict:
@@ -520,8 +520,8 @@ class Executive:
         carry since start), as a plain dict."""
         groups = {}
         for g in self._groups:
-            periods = sum(r.n + r.slips for r in g.runs)
-            slips = sum(r.slips for r in g.runs)
+            periods = max(r.n + r.slips for r in g.runs)
+            slips = max(r.slips for r in g.runs)
             groups[g.key] = {
                 "rate_hz": g.rate_hz,
                 "periods": periods,
