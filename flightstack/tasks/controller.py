@@ -40,6 +40,14 @@ fixed order each cycle, each a bit of :attr:`ControllerTask.flags`:
 4. ``arm/state`` stale or not ``ok``: ``q_arm`` and its rate are taken from the reference.
 
 ``dt`` comes from the tick times, clamped to [0.5, 2] periods.
+
+**Kernels.** By default the laws run as one compiled kernel per cycle
+(:class:`~flightstack.control.kernel_controller.KernelController`, warmed up when the task is
+built, before arming); the inputs are copied from the messages into its input array and the
+messages are built from its output array. ``kernels=False`` runs the Python laws
+(:class:`~flightstack.control.controller.VehicleController`), the reference the kernel path is
+tested against (tests/control/test_kernels.py: the same outputs to rounding, stale inputs
+included).
 """
 
 from __future__ import annotations
@@ -47,6 +55,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..control.controller import VehicleController, VehicleRef, kinematic_ee
+from ..control.kernel_controller import KernelController
+from ..control.kernels import layout as K
 from ..control.params import ControlParams, control_params
 from ..control.small import rot_from_quat
 from ..core.executive import Task, TaskBus, TaskTiming
@@ -78,11 +88,26 @@ class ControllerTask(Task):
     inputs = ("state", "ee", "ref", "arm/state")
     outputs = ("wrench", "motors/cmd", "events")
 
-    def __init__(self, timing: TaskTiming, model: RobotModel, cfg, name: str | None = None):
+    def __init__(
+        self,
+        timing: TaskTiming,
+        model: RobotModel,
+        cfg,
+        name: str | None = None,
+        kernels: bool = True,
+    ):
         super().__init__(timing, name)
         self.model = model
         self.params = control_params(cfg)
-        self.ctl = VehicleController(model, self.params)
+        self.kernels = kernels
+        if kernels:
+            self.ctl = KernelController(model, self.params)  # warms the kernels up
+            O = self.ctl.O
+            self._f_R, self._tau_R = O[K.O_WRENCH : K.O_WRENCH + 3], O[K.O_WRENCH + 3 : K.O_W_HZ]
+            self._f_ach = O[K.O_ACHIEVED : K.O_ACHIEVED + 3]
+            self._tau_ach = O[K.O_ACHIEVED + 3 : K.O_ACHIEVED + 6]
+        else:
+            self.ctl = VehicleController(model, self.params)
         self.spin = np.array(model.spin, dtype=float)
         self._J_AM = model.J_AM.tolist()  # v_arm = J_AM v_motor (model.arm)
         self.period_s = 1.0 / timing.rate_hz
@@ -122,6 +147,10 @@ class ControllerTask(Task):
         _keep_integral(
             ctl.attitude.state.int_e_R, old.attitude.ki_nm_per_rad_s, p.attitude.ki_nm_per_rad_s
         )
+        if self.kernels:
+            self.params = p
+            ctl.set_params(p)
+            return
         self.params = ctl.params = p
         ctl.position.p, ctl.attitude.p = p.position, p.attitude
 
@@ -178,6 +207,9 @@ class ControllerTask(Task):
 
         if self._ground_z_m is None:
             self._ground_z_m = float(st.p_W_R[2])  # the first healthy state: on the ground
+        if self.kernels:
+            self._step_kernel(t_s, dt, st, ee, ref, flags, q_arm, dq_arm)
+            return
         R_W_R = rot_from_quat(st.q_W_R)
         if flags & REF_STALE:
             vref = self._hold_ref(st, R_W_R, q_arm)
@@ -191,6 +223,61 @@ class ControllerTask(Task):
             p_W_E, v_W_E = ee.p_W_E, ee.v_W_E
         out = self.ctl.step(dt, R_W_R, st.omega_R, st.v_W_R, p_W_E, v_W_E, q_arm, vref)
         self._publish(t_s, st.t_sample_s, out)
+
+    def _step_kernel(self, t_s: float, dt: float, st, ee, ref, flags: int, q_arm, dq_arm) -> None:
+        """The closed-loop cycle on the kernel: the inputs into its array, one call, the
+        messages from its outputs; the same steps as :meth:`step`'s Python path below it
+        (the tests compare them)."""
+        ctl = self.ctl
+        X = ctl.X
+        X[K.X_DT] = dt
+        X[K.X_ATT : K.X_ATT + 4] = st.q_W_R
+        X[K.X_ATT_QUAT] = 1.0
+        X[K.X_OMEGA : K.X_OMEGA + 3] = st.omega_R
+        X[K.X_V : K.X_V + 3] = st.v_W_R
+        X[K.X_Q_ARM : K.X_Q_ARM + 2] = q_arm
+        if flags & EE_STALE:
+            X[K.X_EE_KIN] = 1.0
+            X[K.X_P_R : K.X_P_R + 3] = st.p_W_R
+            X[K.X_DQ_ARM : K.X_DQ_ARM + 2] = dq_arm
+        else:
+            X[K.X_EE_KIN] = 0.0
+            X[K.X_P_E : K.X_P_E + 3] = ee.p_W_E
+            X[K.X_V_E : K.X_V_E + 3] = ee.v_W_E
+        if flags & REF_STALE:
+            ctl._put_ref(self._hold_ref(st, rot_from_quat(st.q_W_R), q_arm))
+        else:
+            self._hold = None
+            X[K.X_REF_ATT : K.X_REF_ATT + 4] = ref.q_W_R
+            X[K.X_REF_ATT_QUAT] = 1.0
+            X[K.X_REF_V : K.X_REF_V + 3] = ref.v_W_R
+            X[K.X_REF_A : K.X_REF_A + 3] = ref.a_W_R
+            X[K.X_REF_W : K.X_REF_W + 3] = ref.omega_R
+            X[K.X_REF_DW : K.X_REF_DW + 3] = ref.domega_R
+            X[K.X_REF_P_E : K.X_REF_P_E + 3] = ref.p_W_E
+            if ref.in_contact:
+                X[K.X_REF_I : K.X_REF_I + 4] = ref.q_W_I
+                X[K.X_REF_I_QUAT] = 1.0
+                X[K.X_CONTACT] = 1.0
+            else:
+                X[K.X_CONTACT] = 0.0
+            X[K.X_REF_Q_ARM : K.X_REF_Q_ARM + 2] = ref.q_arm
+            X[K.X_REF_DQ_ARM : K.X_REF_DQ_ARM + 2] = ref.dq_arm
+            X[K.X_AIRBORNE] = self._airborne(ref)
+        ctl.cycle(K.MODE_STEP)
+        ts, O = st.t_sample_s, ctl.O
+        self.pub_wrench.publish(
+            Wrench(
+                t_s,
+                ts,
+                f_R=self._f_R,
+                tau_R=self._tau_R,
+                f_R_achieved=self._f_ach,
+                tau_R_achieved=self._tau_ach,
+                saturated=int(O[K.O_N_LIMIT]),
+            )
+        )
+        self.pub_motors.publish(MotorCmd(t_s, ts, prop_speed_hz=ctl.signed_w_hz))
 
     # ---- safe outputs -----------------------------------------------------------------------
 
@@ -263,8 +350,11 @@ class ControllerTask(Task):
                     z2,
                 )
             else:
-                terms = self.ctl.arm.get(q_arm)
-                p_W_E = st.p_W_R + R_W_R @ terms.p_R_E
+                if self.kernels:
+                    p_R_E = self.ctl.tip_offset_R(q_arm)
+                else:
+                    p_R_E = self.ctl.arm.get(q_arm).p_R_E
+                p_W_E = st.p_W_R + R_W_R @ p_R_E
                 self._hold = VehicleRef(
                     R_W_R.copy(), z3, z3, z3, z3, p_W_E, np.eye(3), False, q_arm.copy(), z2
                 )
