@@ -254,8 +254,9 @@ estimation:
     dt_max_s: 0.005                     # intervals are bridged in 5 ms sub-steps
     gap_s: 0.02                         # 20 missing samples: IMU_GAP until the next pose
     stale_s: 0.05                       # no sample for 50 ms: IMU_STALE; restart from MoCap
-    covariance_every_n: 5               # the covariance over every n samples (mean: every one):
-                                        # 200 Hz, 1 kHz for the mean (tests/estimation/test_decimated.py)
+    covariance_every_n: 1               # the covariance at every sample (the exact filter): with
+                                        # the compiled kernels it costs what 5 does, without the
+                                        # heavy 5th tick (docs/flight.md "Estimator kernels")
 
   mocap:
     position_std_m: 0.0005              # OptiTrack-class: 0.3 mm per axis in the plant
@@ -379,7 +380,7 @@ mission:
     ec_lost_s: 0.3            # 60 EC samples
     battery_low_v: 14.0       # 4S pack: 3.5 V per cell under load
     battery_low_s: 2.0
-    overrun_ratio_max: 0.2    # a fifth of the ticks late (the executive's slips: it fell
+    overrun_ratio_max: 0.2    # a fifth of the base periods missed (the executive fell
     overrun_sustained_s: 2.0  # behind its clock) for 2 s. A task over its budget in an
                               # on-time tick is counted in health, not a failsafe
     retreat_m: 0.10           # the probe 10 cm off the surface first

@@ -30,6 +30,7 @@ class MissionWatch:
         self.t_sim_s = 0.0
         self._next_line = 0.0
         self._t_wall0 = time.monotonic()
+        self._t_first: float | None = None  # the first stack time heard (wall clock: t0)
         self._session = open_session([], [endpoint])
         self._subs = [
             self._session.declare_subscriber(f"{namespace}/{topic}", self._on)
@@ -42,6 +43,8 @@ class MissionWatch:
         except MessageFormatError:
             return
         with self._lock:
+            if self._t_first is None:
+                self._t_first = msg.t_pub_s
             self.t_sim_s = max(self.t_sim_s, msg.t_pub_s)
             if isinstance(msg, MissionStatus):
                 self.status = msg
@@ -55,20 +58,27 @@ class MissionWatch:
         with self._lock:
             return self.status is not None and self.status.phase in FINAL
 
+    @property
+    def t0_s(self) -> float:
+        """Where the shown times start: 0 in lockstep (simulated time), the first stack time
+        heard on the wall clock (whose times are the host's monotonic clock)."""
+        wall = self.executive is not None and self.executive.clock == "wall"
+        return self._t_first if wall and self._t_first is not None else 0.0
+
     def poll(self) -> None:
         with self._lock:
             events, self._events = self._events, []
-            st, t = self.status, self.t_sim_s
+            st, t, t0 = self.status, self.t_sim_s, self.t0_s
         for e in events:
             if e.source in SOURCES or e.severity >= Event.WARNING:
                 tag = ("", "warning: ", "error: ")[min(e.severity, 2)]
-                print(f"  [{e.t_pub_s:7.2f} s] {e.source}: {tag}{e.text}", file=self.out)
+                print(f"  [{e.t_pub_s - t0:7.2f} s] {e.source}: {tag}{e.text}", file=self.out)
         if st is not None and t >= self._next_line:
             self._next_line = t + self.every_s
             wall = max(time.monotonic() - self._t_wall0, 1e-6)
+            rate = f"{(t - t0) / wall:.2f}x real time" if not t0 else "wall clock"
             print(
-                f"  [{t:7.2f} s] phase {st.phase} ({st.phase_time_s:.0f} s), "
-                f"{t / wall:.2f}x real time",
+                f"  [{t - t0:7.2f} s] phase {st.phase} ({st.phase_time_s:.0f} s), {rate}",
                 file=self.out,
             )
 

@@ -277,6 +277,7 @@ class Executive:
         self._started = False
         self.tick_late_us = np.zeros(_RING)
         self.ticks = 0
+        self.ticks_skipped = 0  # base periods missed (wall clock: fell behind whole ticks)
         self.busy_s = 0.0
         self._window_t0 = 0.0
         self._window_busy = 0.0
@@ -368,6 +369,7 @@ class Executive:
             if late_s >= self.period_s:
                 # Fell behind by whole periods: skip them (counted as slips), never burst.
                 skipped = int(late_s / self.period_s)
+                self.ticks_skipped += skipped
                 for j in range(k, k + skipped):
                     for r in self._schedule[j % len(self._schedule)]:
                         r.slips += 1
@@ -491,7 +493,7 @@ class Executive:
                     load=self._window_busy / span if span > 0 else 0.0,
                     ticks=self.ticks,
                     overruns=sum(r.overruns for r in self._runs),
-                    slips=sum(r.slips for r in self._runs),
+                    slips=self.ticks_skipped,
                     tick_lateness_p99_us=float(np.percentile(self.tick_late_us[:filled], 99))
                     if filled
                     else 0.0,

@@ -554,9 +554,9 @@ class ExecutiveStats(Message):
     FIELDS = (
         F("base_hz", "d", 1, "Hz"),
         F("load", "d", 1, "-", doc="fraction of wall time spent in tasks"),
-        F("ticks", "Q"),
-        F("overruns", "Q"),
-        F("slips", "Q"),
+        F("ticks", "Q", doc="base ticks run since start"),
+        F("overruns", "Q", doc="task runs over their budget since start, all tasks"),
+        F("slips", "Q", doc="base ticks missed since start (the executive fell behind)"),
         F("tick_lateness_p99_us", "d", 1, "us"),
         F("n_tasks", "I"),
         F("clock", "s", 8, doc="wall or sim"),

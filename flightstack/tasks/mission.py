@@ -296,8 +296,9 @@ class MissionTask(Task):
             # control; a task over its budget within an on-time tick does not. In lockstep
             # the clock waits for the stack: no slip.
             if self._exec_last is not None and ex.ticks > self._exec_last[0]:
-                d_ticks = ex.ticks - self._exec_last[0]
-                self._overrun_ratio = (ex.slips - self._exec_last[1]) / d_ticks
+                d_missed = ex.slips - self._exec_last[1]  # base periods missed
+                d_periods = ex.ticks - self._exec_last[0] + d_missed
+                self._overrun_ratio = d_missed / d_periods
             self._exec_last = (ex.ticks, ex.slips)
         counts = self._counts()
         self.rates.update(t_s, counts)

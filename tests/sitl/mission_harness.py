@@ -68,6 +68,7 @@ def fly(
     scenario: dict | None = None,
     passes: int = 1,
     duration_s: float = 150.0,
+    realtime: bool = False,
 ) -> Flight:
     out.mkdir(parents=True, exist_ok=True)
     mission = short_mission(out / "mission.yaml", passes)
@@ -85,7 +86,7 @@ def fly(
             scenario=str(out / "scenario.yaml"),
             seed=None,
             duration_s=duration_s,
-            realtime=False,
+            realtime=realtime,
             stack_path=out / "stack_in.yaml",
             robot_path=ROOT / "config/robot/othex.yaml",
         ),
