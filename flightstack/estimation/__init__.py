@@ -1,11 +1,14 @@
 """State estimation (pure): a 1 kHz error-state UKF fusing the IMU with late MoCap poses, and
 the end-effector estimate with the arm's elastic deflection.
 
-The mean is predicted at every IMU sample; the covariance by the unscented transform over
-every ``estimation.imu.covariance_every_n`` samples at once (5: 200 Hz), linearly in between
-(:meth:`.vehicle.VehicleEstimator._predict_in_interval`): the same estimates as the transform
-at every sample to a few micrometres (tests/estimation/test_decimated.py), for ~0.7 of the
-task's cost (tools/bench/ukf.py).
+The mean is predicted at every IMU sample; the covariance by the unscented transform at
+every sample, or over every ``estimation.imu.covariance_every_n`` samples at once, linearly
+in between (:meth:`.vehicle.VehicleEstimator._predict_in_interval`): the same estimates to a
+few micrometres (tests/estimation/test_decimated.py).
+
+Two implementations (``estimation.kernel``): the numpy modules below, the tested reference,
+and compiled kernels (:mod:`.kernels`, bound by :mod:`.compiled`) equal to them to rounding
+(tests/estimation/test_compiled.py), which the daemon runs.
 
 Modules, one job each:
 
@@ -18,7 +21,9 @@ Modules, one job each:
 - :mod:`.history` the ring of past steps; :mod:`.late_fusion` fusing at the capture time;
 - :mod:`.noise_scale` adapting the MoCap noise to the innovations;
 - :mod:`.vehicle` the estimator: guards, counters, initialisation and resets;
-- :mod:`.end_effector` the tip estimate; :mod:`.health` the status bits.
+- :mod:`.end_effector` the tip estimate; :mod:`.health` the status bits;
+- :mod:`.kernels` the compiled prediction, pose update and carry; :mod:`.compiled` their
+  binding to an estimator's arrays.
 """
 
 from .end_effector import EeEstimate, EndEffectorEstimator

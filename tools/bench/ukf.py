@@ -5,9 +5,14 @@ MoCap update 5 ms late and 100 ms late (linear carry, the default, and full repl
 cost of a ``ukf`` task tick with a 100 Hz MoCap at both latencies (wall and CPU time, and
 against the stock prediction: a whole tick in a fraction of one filterpy predict), and in the
 same run the tick with the covariance at every sample (``estimation.imu.covariance_every_n``
-1, the baseline of the interval covariance of config/stack.yaml).
+1 against the configured one; the first figures are of the configured kernel).
 
-Usage: python tools/bench/ukf.py [--steps N] [--updates N]
+Kernels (``estimation.kernel``): the ukf task tick with a 100 Hz MoCap 5 ms late, per tick
+mean and p99, with the compiled kernels and with the numpy reference, interleaved in the same
+run (and the compiled tick with the other ``covariance_every_n``, 1 or 5); every figure also
+as a ratio to ``calib_us`` (tools/bench/_common.py), measured in the same run.
+
+Usage: python tools/bench/ukf.py [--steps N] [--updates N] [--rounds N]
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ import os
 import time
 
 import numpy as np
-from _common import pct, report
+from _common import calib_us, pct, report
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from flightstack.config.estimation import load_estimation_file
@@ -159,9 +164,15 @@ def _update_block(cfg, latency_s: float, n: int) -> np.ndarray:
 
 
 def bench_task_tick(cfg, latency_s: float, seconds: float) -> tuple[float, float]:
-    """Mean µs per ukf task tick with IMU at 1 kHz, both MoCap bodies at 100 Hz, arm at
-    200 Hz (the whole task: queues, both estimators, messages): wall time and CPU time of
-    this process (the machine is shared: the wall mean also counts the time others ran)."""
+    """:func:`task_ticks`' wall mean and CPU mean (µs)."""
+    wall, cpu = task_ticks(cfg, latency_s, seconds)
+    return float(wall.mean()), cpu
+
+
+def task_ticks(cfg, latency_s: float, seconds: float) -> tuple[np.ndarray, float]:
+    """µs of every ukf task tick (wall) and the CPU mean per tick, with IMU at 1 kHz, both
+    MoCap bodies at 100 Hz, arm at 200 Hz (the whole task: queues, both estimators,
+    messages); the machine is shared: wall times also count the time others ran."""
     from flightstack.config.robot import load_robot
     from flightstack.core.bus import InMemoryBus
     from flightstack.core.executive import TaskBus, TaskTiming
@@ -178,7 +189,8 @@ def bench_task_tick(cfg, latency_s: float, seconds: float) -> tuple[float, float
     lag = round(latency_s * 1000)
     q1 = np.array([1.0, 0.0, 0.0, 0.0])
     p_tip = model.T_R_B[:3, 3] - np.array([0.0, 0.0, 0.67])
-    total, cpu, n = 0.0, 0.0, round(seconds * 1000)
+    cpu, n = 0.0, round(seconds * 1000)
+    wall = np.empty(n - 500)
     for k in range(n):
         t = k * 1e-3
         p_imu.publish(Imu(t, t, seq=k, gyro_R=np.zeros(3), acc_R=-G_W))
@@ -192,17 +204,43 @@ def bench_task_tick(cfg, latency_s: float, seconds: float) -> tuple[float, float
         task.step(t)
         t1, c1 = time.perf_counter(), time.process_time()
         if k >= 500:  # after the start-up
-            total += t1 - t0
+            wall[k - 500] = t1 - t0
             cpu += c1 - c0
-    return total / (n - 500) * 1e6, cpu / (n - 500) * 1e6
+    return wall * 1e6, cpu / (n - 500) * 1e6
+
+
+def bench_kernels(cfg, rounds: int, seconds: float) -> dict[str, tuple[float, float]]:
+    """``{variant: (mean, p99)}`` µs per ukf task tick (MoCap 100 Hz, 5 ms late) of the
+    compiled kernels, the numpy reference and the compiled kernels with the other
+    ``covariance_every_n``, interleaved over ``rounds`` (each variant: the round with the
+    lowest mean, the least disturbed)."""
+    other_n = 5 if cfg.imu.covariance_every_n == 1 else 1
+    variants = {
+        "compiled": dataclasses.replace(cfg, kernel="compiled"),
+        "numpy": dataclasses.replace(cfg, kernel="numpy"),
+        f"compiled_n{other_n}": dataclasses.replace(
+            cfg, kernel="compiled", imu=dataclasses.replace(cfg.imu, covariance_every_n=other_n)
+        ),
+    }
+    best: dict[str, np.ndarray] = {}
+    for _ in range(rounds):
+        for name, c in variants.items():
+            wall, _ = task_ticks(c, 0.005, seconds)
+            if name not in best or wall.mean() < best[name].mean():
+                best[name] = wall
+    return {k: (float(w.mean()), pct(w, 99)) for k, w in best.items()}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=1000, help="predictions timed per block")
     ap.add_argument("--updates", type=int, default=100, help="late updates timed")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the kernels")
     args = ap.parse_args()
     cfg = load_config()
+    calib = calib_us()
+    kern = bench_kernels(cfg, args.rounds, 2.5)
+    calib = min(calib, calib_us())  # before and after: the least disturbed
     replay = dataclasses.replace(cfg, mocap=dataclasses.replace(cfg.mocap, late_fusion="replay"))
 
     step_us, bare_us, stock_us, ratio = bench_predict_vs_stock(cfg, args.steps)
@@ -266,6 +304,37 @@ def main() -> None:
         "task_tick_cpu_vs_stock_predict": tick5_cpu / stock_med,
         "openblas_threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
     }
+    n_cfg = cfg.imu.covariance_every_n
+    (k_mean, k_p99), (r_mean, r_p99) = kern["compiled"], kern["numpy"]
+    other = next(k for k in kern if k.startswith("compiled_n"))
+    rows += [
+        ("calib_us (stock filterpy predict + update)", calib, "us"),
+        (f"ukf tick, compiled kernels (n={n_cfg}), mean", k_mean, "us"),
+        (f"ukf tick, compiled kernels (n={n_cfg}), p99", k_p99, "us"),
+        (f"ukf tick, numpy reference (n={n_cfg}), mean", r_mean, "us"),
+        (f"ukf tick, numpy reference (n={n_cfg}), p99", r_p99, "us"),
+        (f"ukf tick, compiled kernels (n={other[10:]}), mean", kern[other][0], "us"),
+        (f"ukf tick, compiled kernels (n={other[10:]}), p99", kern[other][1], "us"),
+        ("ukf tick mean, numpy / compiled", r_mean / k_mean, "x"),
+        ("ukf tick p99, numpy / compiled", r_p99 / k_p99, "x"),
+        ("ukf tick mean compiled / calib_us", k_mean / calib, "x"),
+        ("ukf tick p99 compiled / calib_us", k_p99 / calib, "x"),
+    ]
+    result.update(
+        calib_us=calib,
+        kernel=cfg.kernel,
+        kernel_tick_mean_us=k_mean,
+        kernel_tick_p99_us=k_p99,
+        numpy_tick_mean_us=r_mean,
+        numpy_tick_p99_us=r_p99,
+        kernel_other_n=int(other[10:]),
+        kernel_other_n_tick_mean_us=kern[other][0],
+        kernel_other_n_tick_p99_us=kern[other][1],
+        kernel_speedup_mean=r_mean / k_mean,
+        kernel_speedup_p99=r_p99 / k_p99,
+        kernel_tick_mean_per_calib=k_mean / calib,
+        kernel_tick_p99_per_calib=k_p99 / calib,
+    )
     report("UKF (15-D error state, 31 sigma points)", rows, result)
 
 
