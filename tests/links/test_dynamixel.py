@@ -131,3 +131,61 @@ def test_stuffing_round_trip() -> None:
     body = b"\x01\xff\xff\xfd\x02\xff\xff\xfd"
     assert bus_mod.unstuff(bus_mod.stuff(body)) == body
     assert b"\xff\xff\xfd\x00" not in bus_mod.stuff(b"\xff\xff\xfd\x00")
+
+
+# ---- the bus on the driver's thread -----------------------------------------------------------
+
+
+def test_the_bus_thread_runs_cycles_without_holding_the_caller(arm_bus) -> None:
+    import threading
+    import time
+
+    from flightstack.drivers.arm_thread import ArmBusThread
+
+    arm, bus, server = arm_bus
+    with server.lock:
+        bus.servo(1).set_measurement(1.5, 0.3, 12.0, 40.0)
+    t = ArmBusThread(arm)
+    try:
+        t0 = time.perf_counter()
+        t.request([0.8, -0.4], t_s=1.0)
+        handed_over_s = time.perf_counter() - t0
+        cycle = None
+        deadline = time.monotonic() + 2.0
+        while cycle is None and time.monotonic() < deadline:
+            cycle = t.take()
+            time.sleep(0.0005)
+        assert cycle is not None and cycle.error == ""
+        # the request returned before the servos answered: the cycle took longer than it
+        assert handed_over_s < cycle.duration_s
+        assert cycle.reading is not None
+        assert cycle.reading.position_rad[0] == pytest.approx(1.5, abs=2e-3)
+        assert cycle.t_request_s == 1.0 and cycle.t_sample_s > t0
+        with server.lock:
+            assert bus.servo(1).goal_velocity_rad_s == pytest.approx(0.8, abs=0.013)
+        assert t.take() is None  # a cycle is taken once
+        # while the bus is busy, another request replaces the pending command
+        t.request([0.1, 0.1], 2.0)
+        t.request([0.2, 0.2], 2.1)
+        deadline = time.monotonic() + 2.0
+        while t.cycles < 3 and time.monotonic() < deadline:
+            time.sleep(0.001)
+        with server.lock:
+            assert bus.servo(1).goal_velocity_rad_s == pytest.approx(0.2, abs=0.013)
+        assert t.cycles <= 3
+    finally:
+        t.stop()
+    assert not any(th.name == "arm-bus" and th.is_alive() for th in threading.enumerate())
+
+
+def test_the_sdk_waits_in_the_kernel_not_in_a_spin(arm_bus) -> None:
+    import time
+
+    arm, _bus, _server = arm_bus
+    cpu0, wall0, blocked0 = time.thread_time(), time.perf_counter(), arm.blocked_s
+    for _ in range(20):
+        assert arm.read_state() is not None
+    cpu, wall = time.thread_time() - cpu0, time.perf_counter() - wall0
+    assert arm.blocked_s > blocked0
+    # the emulator answers from another thread: a spinning reader would burn its wall time
+    assert cpu < 0.8 * wall, (cpu, wall)
