@@ -122,6 +122,11 @@ class Trajectory:
         cubics, nlerp = _interval_cubics(self)
         object.__setattr__(self, "_cubics", _ro(cubics))
         object.__setattr__(self, "_nlerp", nlerp)
+        # for the player's compiled sample (.sample_kernel): the knots packed, the flags as
+        # floats
+        packed = np.hstack([getattr(self, name) for name in _PACK_ORDER])
+        object.__setattr__(self, "_packed", _ro(packed))
+        object.__setattr__(self, "_nlerp_f", _ro(np.array(nlerp, dtype=float)))
 
     @property
     def n(self) -> int:

@@ -9,6 +9,11 @@ first knot plays at that time. After its end the final pose is published with ze
 (a hover), and :attr:`finished` is true. With nothing to play, nothing is published: the
 controller's own stale-``ref`` behaviour (hold) applies.
 
+Each sample is the compiled :func:`~flightstack.reference.sample_kernel.sample_packed` into a
+preallocated row (:meth:`Trajectory.sample` is its tested reference); the ``Reference``
+message copies the row's fields. :attr:`last` (the sample last played, as a
+:class:`~flightstack.reference.trajectory.RefPoint`) is built from that message when asked.
+
 There are no inputs, hence no stale ones. Loading a trajectory is a method call for now; the
 flight task (flightstack/tasks/flight.py) is the caller, and the player is the one publisher
 of ``ref``.
@@ -16,12 +21,14 @@ of ``ref``.
 
 from __future__ import annotations
 
+from ..control.kernels import warm_up
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import Event, Reference
 from ..model.robot_model import RobotModel
 from ..reference.check import check_trajectory
 from ..reference.generators import MotionLimits
-from ..reference.trajectory import RefPoint, Trajectory, TrajectoryError
+from ..reference.sample_kernel import new_row, sample_packed
+from ..reference.trajectory import _FIELD_SLICES, FIELDS, RefPoint, Trajectory, TrajectoryError
 
 
 class ReferencePlayerTask(Task):
@@ -45,7 +52,11 @@ class ReferencePlayerTask(Task):
         self.trajectory: Trajectory | None = None
         self.t_start_s: float | None = None
         self._pending: tuple[Trajectory, float | None] | None = None
-        self.last: RefPoint | None = None
+        warm_up()  # the compiled sample, before arming
+        self._row = new_row()
+        self._views = [self._row[sl] for sl in _FIELD_SLICES]  # in FIELDS order
+        self._last_msg: Reference | None = None
+        self._last_t = 0.0  # trajectory time of the last sample
         if trajectory is not None:
             self.play(trajectory)
 
@@ -70,11 +81,20 @@ class ReferencePlayerTask(Task):
         self._pending = (trajectory, t_start_s)
 
     @property
+    def last(self) -> RefPoint | None:
+        """The sample last played (its own copy), or None before the first."""
+        m = self._last_msg
+        if m is None:
+            return None
+        vals = {name: getattr(m, name).copy() for name, _ in FIELDS}
+        return RefPoint(self._last_t, **vals, in_contact=m.in_contact, segment=m.segment)
+
+    @property
     def finished(self) -> bool:
         """True once the current trajectory's last knot has been played (or none is loaded)."""
-        if self.trajectory is None or self.last is None:
+        if self.trajectory is None or self._last_msg is None:
             return self.trajectory is None
-        return self.last.t_s >= self.trajectory.t_s[-1]
+        return self._last_t >= self.trajectory.t_s[-1]
 
     def has_played(self, trajectory: Trajectory) -> bool:
         """True once ``trajectory`` (the object handed to :meth:`play`) started and its last
@@ -98,24 +118,26 @@ class ReferencePlayerTask(Task):
         if self.trajectory is None:
             return
         tr = self.trajectory
-        p = tr.sample(t_s - self.t_start_s + tr.t0_s)
-        self.last = p
-        self.pub_ref.publish(
-            Reference(
-                t_s,
-                t_s,
-                p_W_R=p.p_W_R,
-                v_W_R=p.v_W_R,
-                a_W_R=p.a_W_R,
-                q_W_R=p.q_W_R,
-                omega_R=p.omega_R,
-                domega_R=p.domega_R,
-                q_arm=p.q_arm,
-                dq_arm=p.dq_arm,
-                p_W_E=p.p_W_E,
-                q_W_E=p.q_W_E,
-                q_W_I=p.q_W_I,
-                in_contact=p.in_contact,
-                segment=p.segment,
-            )
+        t = t_s - self.t_start_s + tr.t0_s
+        k = sample_packed(tr.t_s, tr._cubics, tr._packed, tr._nlerp_f, t, self._row)
+        self._last_t = tr.t0_s if t <= tr.t0_s else t  # as Trajectory.sample's t_s
+        v = self._views
+        msg = Reference(
+            t_s,
+            t_s,
+            p_W_R=v[0],
+            v_W_R=v[1],
+            a_W_R=v[2],
+            q_W_R=v[3],
+            omega_R=v[4],
+            domega_R=v[5],
+            q_arm=v[6],
+            dq_arm=v[7],
+            p_W_E=v[8],
+            q_W_E=v[9],
+            q_W_I=v[10],
+            in_contact=tr._contact_list[k],
+            segment=tr._segment_list[k],
         )
+        self._last_msg = msg
+        self.pub_ref.publish(msg)
