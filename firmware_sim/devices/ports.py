@@ -207,6 +207,7 @@ class UdpPort:
         self.datagrams_rx = 0
         self.datagrams_tx = 0
         self.tx_errors = 0
+        self._loopback: set[str] = set()  # destination hosts already checked
 
     @property
     def address(self) -> tuple[str, int]:
@@ -227,7 +228,10 @@ class UdpPort:
             out.append((data, addr))
 
     def send(self, data: bytes, addr: tuple[str, int]) -> bool:
-        check_loopback(addr[0])
+        host = addr[0]
+        if host not in self._loopback:  # (an address parse per datagram is ~10 us)
+            check_loopback(host)
+            self._loopback.add(host)
         try:
             self._sock.sendto(data, addr)
         except OSError:  # nobody listening (ICMP refused) or buffer full

@@ -53,6 +53,7 @@ _B = struct.Struct(">cBH")
 _U32 = struct.Struct(">I")
 _U16 = struct.Struct(">H")
 _SEQ = [bytes((i,)) for i in range(256)]
+_MILLI_INV = (1e3).__mul__  # SI value -> the frame's milli-units, before rounding
 
 
 @dataclass(frozen=True)
@@ -232,7 +233,10 @@ class Tk3Board:
 
     def set_imu_values(self, values) -> None:
         """:meth:`set_imu` from one sequence ``(ax, ay, az, gx, gy, gz)`` (once per tick)."""
-        v = [round(x * 1e3) for x in values]
+        try:  # (C-level maps: 1e3 * x is x * 1e3, bit for bit)
+            v = list(map(round, map(_MILLI_INV, values)))
+        except TypeError:  # a value float.__mul__ does not take (NotImplemented)
+            v = [round(x * 1e3) for x in values]
         if min(v) < -32768 or max(v) > 32767:
             v = [max(-32768, min(32767, x)) for x in v]
         self._imu_values = _I_VALUES.pack(*v)

@@ -93,6 +93,27 @@ class PipeGeometry:
         """The distance part of :meth:`signed_distance` (no arrays made)."""
         return self._closest_P(*self._to_P(p_W, True))[0]
 
+    def min_distance(self, points_W) -> float:
+        """``min(distance(p) for p in points_W)`` (at least one point), the same operations
+        inlined: the truth's propeller clearance, six points per row."""
+        R0, R1, R2, R3, R4, R5, R6, R7, R8 = self._R
+        cx, cy, cz = self._c
+        r, h = self.radius_m, self.half_length_m
+        best = None
+        for px, py, pz in points_W:
+            vx, vy, vz = px - cx, py - cy, pz - cz
+            x = R0 * vx + R3 * vy + R6 * vz
+            y = R1 * vx + R4 * vy + R7 * vz
+            z = R2 * vx + R5 * vy + R8 * vz
+            d_rad, d_ax = math.hypot(y, z) - r, abs(x) - h
+            if d_rad <= 0.0 and d_ax <= 0.0:  # inside: the nearest face
+                dist = d_rad if d_rad >= d_ax else d_ax
+            else:
+                dist = math.hypot(max(d_rad, 0.0), max(d_ax, 0.0))
+            if best is None or dist < best:
+                best = dist
+        return best
+
     def probe_coordinates(self, p_W_tip_center, z_W_probe, tip_radius_m: float):
         """``(gap_m, tilt_rad, weld_distance_m, axial_m, angle_rad)``: the scalars of
         :meth:`query`, computed as it does, without the arrays it returns besides."""

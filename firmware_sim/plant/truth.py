@@ -78,7 +78,7 @@ def compute_truth(plant, scratch: mujoco.MjData) -> Truth:
         d.geom_xpos[tip].tolist(), (tip_mat[2], tip_mat[5], tip_mat[8]), plant.tip_radius_m
     )
     site_xpos = d.site_xpos
-    clearance = min(pipe.distance(p) for p in site_xpos[ids.rotors].tolist())
+    clearance = pipe.min_distance(site_xpos[ids.rotors].tolist())
     clearance -= plant.prop_radius_m
     vel = np.zeros(6)
     mujoco.mj_objectVelocity(m, d, _XBODY, ids.othex, vel, 1)

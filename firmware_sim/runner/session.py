@@ -235,8 +235,9 @@ class Session:
             self.tk3.write(em.tk3)
 
     # --- serving the host -------------------------------------------------------------------
-    def select(self, timeout: float | None) -> set[int]:
-        """Wait for host bytes (or a signal) on any link; the descriptors that are ready."""
+    def select(self, timeout: float | None):
+        """Wait for host bytes (or a signal) on any link; the descriptors that are ready (a
+        container: ``fd in ready``)."""
         if not self._tk3_polled:
             if self.tk3.opened:
                 self._poll_all.register(self.tk3.fileno(), select.EPOLLIN)
@@ -247,7 +248,7 @@ class Session:
                 timeout = 0.005  # look for the host opening the tk3 port
         try:
             if timeout is None:  # (a second at most: see _check_parent)
-                ready = {fd for fd, _ in self._poll_all.poll(PARENT_CHECK_S)}
+                ready = dict(self._poll_all.poll(PARENT_CHECK_S))  # (fd -> events)
             else:  # select: microseconds (epoll rounds its timeout up to a millisecond)
                 ready = set(select.select(self._fds, [], [], timeout)[0])
         except InterruptedError:
@@ -271,14 +272,14 @@ class Session:
         if os.getppid() != self._ppid and self.stop_reason is None:
             self.stop_reason = "parent exited"
 
-    def serve_others(self, ready: set[int] | None) -> None:
+    def serve_others(self, ready) -> None:
         """MoCap requests, arm and EC requests (``ready=None``: whatever is readable now)."""
         if ready is None:
             # (a poll of a pty waits for the bytes the kernel still moves between its sides)
             events = self._poll_others.poll(0.0)
             if not events:
                 return
-            ready = {fd for fd, _ in events}
+            ready = dict(events)
         if self._mocap_fd in ready:
             self.serve_mocap()
         if self._arm_fd in ready:

@@ -11,6 +11,7 @@ simulated second and every wall-clock second, and closed cleanly on stop.
 from __future__ import annotations
 
 import dataclasses
+import operator
 import time
 from pathlib import Path
 
@@ -85,6 +86,7 @@ class TruthLog:
         self.stride = max(1, round(1.0 / (RATE_HZ * dt_s)))
         self._file = open(path, "w")  # noqa: SIM115 - closed in close()
         self._fields: list[str] | None = None
+        self._get_fields = None  # every field at once (an attrgetter of the field names)
         self._row_format = ""
         self._rows_per_flush = round(RATE_HZ)
         self._rows = 0
@@ -103,6 +105,7 @@ class TruthLog:
             unit = unit_of(name, size)
             cols += [f"{c}[{unit}]" for c in _components(name, size)]
         cols.append("imu_frames[count]")
+        self._get_fields = operator.attrgetter(*self._fields)
         self._file.write(",".join(cols) + "\n")
         self._row_format = ",".join(["%.9g"] * len(cols)) + "\n"  # (as f"{v:.9g}", at once)
 
@@ -112,10 +115,12 @@ class TruthLog:
         if self._fields is None:
             self._header(truth)
         values = []
-        for name in self._fields:
-            v = getattr(truth, name)
-            if type(v) is np.ndarray:
+        ndarray = np.ndarray
+        for v in self._get_fields(truth):
+            if type(v) is ndarray:
                 values += v.ravel().tolist()
+            elif type(v) is float:
+                values.append(v)
             else:
                 values += _flat(v)
         values.append(imu_frames)

@@ -97,3 +97,16 @@ def test_sensor_queues_announce_when_an_item_is_due(make_plant):
         popped += len(m) + len(e)
     assert popped > 50
     assert plant.imu_values() == plant.imu.sample.tolist()
+
+
+def test_min_distance_is_the_least_distance(make_plant):
+    """``PipeGeometry.min_distance`` (the truth's propeller clearance) gives the very bits of
+    ``min(distance(p) for p in points)``: points inside, near and far from the pipe."""
+    pipe = make_plant().pipe
+    rng = np.random.default_rng(7)
+    for scale in (0.005, 0.05, 0.3, 2.0):
+        for _ in range(500):
+            pts = (pipe.c_W + scale * rng.standard_normal((6, 3))).tolist()
+            expected = min(pipe.distance(p) for p in pts)
+            got = pipe.min_distance(pts)
+            assert got == expected and math.copysign(1.0, got) == math.copysign(1.0, expected)

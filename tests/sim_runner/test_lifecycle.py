@@ -164,9 +164,10 @@ def test_hil_serial_device_instead_of_a_pty(start_sim, delay) -> None:
     assert not os.path.lexists(sim.link_dir / "tk3") and sim.ready["serial"]["arm"] == "pty"
     os.write(master, period(b"i", 1000))
     buf, n = b"", 0
-    # the 51st I frame: the 50th acknowledgement was handled, 51 ticks sent, and (delay 1)
-    # the plant stepped once more while waiting for the 51st: the step computed ahead
-    while n < 51:
+    # 50 acknowledgements: serial (delay 0), the 51st I frame is the last one sent; pipelined
+    # (delay 1), the plant steps ahead, and the 52nd frame says it handled the 50th (waiting
+    # for the 51st alone would race the simulator's reading of the 50th)
+    while n < 51 + delay:
         r, _, _ = select.select([master], [], [], 5.0)
         assert r, "no IMU frame from the HIL port"
         buf += os.read(master, 4096)

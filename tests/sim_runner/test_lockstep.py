@@ -7,8 +7,11 @@ import itertools
 import struct
 import time
 
+import numpy as np
 import pytest
 from host import Arm, Host, natnet_frame, period, tk3_frame
+
+from firmware_sim.devices.tk3_board import Tk3Board
 
 pytestmark = pytest.mark.slow
 
@@ -108,3 +111,17 @@ def test_two_steps_per_imu_frame_at_500_hz(start_sim) -> None:
     host.close()
     assert sim.wait(10) == 0
     assert "acks 500," in sim.stderr()
+
+
+def test_imu_values_pack_as_the_general_rounding() -> None:
+    """The board's per-tick IMU packing (C-level maps) gives the bytes of the plain rounding of
+    ``x * 1e3`` with its saturation, for floats, ints and a value float does not multiply."""
+    board = Tk3Board()
+    rng = np.random.default_rng(3)
+    cases = [rng.normal(0.0, s, 6).tolist() for s in (0.01, 1.0, 10.0, 40.0) for _ in range(200)]
+    cases += [[0, 1, -2, 3, 4, 5], [0.0005, -0.0005, 0.0015, 2.5e-3, -32.7685, 32.7675]]
+    cases += [[np.float32(0.25)] * 6]
+    for values in cases:
+        board.set_imu_values(values)
+        v = [max(-32768, min(32767, round(x * 1e3))) for x in values]
+        assert board._imu_values == struct.pack(">6h", *v)
