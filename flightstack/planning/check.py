@@ -39,10 +39,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control import ArmJointLaw, ControlParams, VehicleController, VehicleRef
+from ..control.kernel_controller import KernelController
 from ..model.allocation import hover_speeds
 from ..model.robot_model import RobotModel
 from ..model.so3 import quat_to_rot
 from ..reference.trajectory import Trajectory
+from . import check_kernel, plant_kernel
 from .nominal_plant import NominalPlant
 from .pipe import Pipe
 
@@ -53,6 +55,7 @@ SETTLE_WINDOW_S = 1.0
 SETTLE_TOL = {"pos": 3e-3, "vel": 3e-3, "ang": 3e-3, "props": 0.1, "obs": 1e-3}
 KEEP_BEFORE_END_S = 1.0
 MIN_SKIP_S = 1.0
+_SETTLE_ORDER = ("pos", "vel", "ang", "props", "obs")  # the kernel's snapshot groups
 
 
 @dataclass(frozen=True)
@@ -165,10 +168,16 @@ def simulate(
     fast_forward: bool,
     scan_segments: np.ndarray,
     free_segments: np.ndarray,
+    kernels: bool = True,
 ) -> CheckResult:
     """Fly ``traj`` in closed loop from its first knot (see the module); ``scan_segments``
     the segment ids of the scan, where the task tolerances apply, ``free_segments`` those
-    where the probe must not touch anything."""
+    where the probe must not touch anything.
+
+    ``kernels`` (the default): the whole loop is one compiled kernel
+    (:func:`.check_kernel.closed_loop`, the stack's controller kernel included); False runs
+    the loop below on the Python laws and plant, the reference the kernel is tested against
+    (tests/planning/test_check_kernel.py)."""
     dt_c = 1.0 / control_rate_hz
     n_sub = round(physics_rate_hz / control_rate_hz)
     dt_p = dt_c / n_sub
@@ -185,8 +194,13 @@ def simulate(
     plant = NominalPlant(model, pipe, friction, traj.p_W_R[0], R_ref[0], q_link0)
     plant.q_mot = list(model.J_AM_inv @ traj.q_arm[0])
     plant.set_hover(hover_speeds(model, R_ref[0], q_link0))
-    ctl = VehicleController(model, params)
     arm = ArmJointLaw.from_model(params.arm, model)
+    if kernels:
+        return _simulate_kernel(
+            model, params, traj, plant, arm, ref, R_ref, R_I, t, stretch_end, dt_c, n_sub,
+            fast_forward, scan_segments, free_segments,
+        )  # fmt: skip
+    ctl = VehicleController(model, params)
     lo2, hi2 = model.u_min_hz2, model.u_max_hz2
     span2 = hi2 - lo2
     pE_ref = ref["p_W_E"].tolist()
@@ -268,6 +282,47 @@ def simulate(
         skipped_s=float(sum(b - a for a, b in skipped)),
         skipped=tuple(skipped),
         sim_steps=steps,
+    )
+
+
+def _simulate_kernel(
+    model, params, traj, plant, arm, ref, R_ref, R_I, t, stretch_end, dt_c, n_sub,
+    fast_forward, scan_segments, free_segments,
+) -> CheckResult:  # fmt: skip
+    """:func:`simulate`'s loop on the compiled kernels (see there)."""
+    ctl = KernelController(model, params)  # warms the kernels up
+    PC, PS = plant_kernel.pack_plant(plant)
+    K = t.shape[0]
+    REC = np.zeros((6, K))
+    skipped = np.zeros((K, 2))
+    f = np.ascontiguousarray
+    n_skip, steps = check_kernel.closed_loop(
+        t, f(R_ref.reshape(K, 9)), f(ref["p_W_R"]), f(ref["v_W_R"]), f(ref["a_W_R"]),
+        f(ref["omega_R"]), f(ref["domega_R"]), f(ref["p_W_E"]), f(R_I.reshape(K, 9)),
+        ref["in_contact"].astype(float), f(ref["q_arm"]), f(ref["dq_arm"]), f(stretch_end),
+        ctl.P, ctl.S, ctl.X, ctl.O, ctl.Wk, ctl.T, check_kernel.pack_arm_law(arm), PC, PS,
+        np.zeros(36), np.array(traj.p_W_E[0], dtype=float), float(dt_c), int(n_sub),
+        bool(fast_forward), np.array([SETTLE_TOL[k] for k in _SETTLE_ORDER]),
+        np.array([SETTLE_WINDOW_S, KEEP_BEFORE_END_S, MIN_SKIP_S]), REC, skipped,
+        np.zeros(check_kernel.SNAP_SIZE), np.zeros(check_kernel.SNAP_SIZE),
+    )  # fmt: skip
+    sk = tuple((float(a), float(b)) for a, b in skipped[:n_skip])
+    in_contact = ref["in_contact"].astype(bool)
+    return CheckResult(
+        t_s=t,
+        in_contact=in_contact,
+        scan=np.isin(ref["segment"], scan_segments) & in_contact,
+        free_space=np.isin(ref["segment"], free_segments),
+        segment=ref["segment"],
+        gap_m=REC[check_kernel.R_GAP],
+        perpendicularity_rad=REC[check_kernel.R_PERP],
+        tracking_m=REC[check_kernel.R_TRACK],
+        force_n=REC[check_kernel.R_FORCE],
+        saturated=REC[check_kernel.R_SAT] != 0.0,
+        margin=REC[check_kernel.R_MARGIN],
+        skipped_s=float(sum(b - a for a, b in sk)),
+        skipped=sk,
+        sim_steps=int(steps),
     )
 
 

@@ -8,9 +8,10 @@ Each round plans it from scratch (path, global redundancy resolution, free-space
 timing, validation of every knot, the control-aware closed-loop check); the figures are the
 median and the best of the rounds, with the time of every stage.
 
-Baseline: the wall time of one second of the check's closed loop (the stack's controller at
-the check's control rate on the nominal elastic plant, no fast-forward) on a hover, so the
-planning time can be read as "so many simulated seconds".
+Baselines, same run: the wall time of one second of the check's closed loop on its Python
+reference (the stack's laws at the check's control rate on the nominal elastic plant, no
+fast-forward, ``kernels=False``) on a hover, so the planning time reads as "so many simulated
+seconds"; and ``calib_us`` (_common.calib_us), the yardstick every benchmark shares.
 
 Usage: python tools/bench/planner.py [--rounds N] [--mission PATH]
 """
@@ -29,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(ROOT))
 
-from _common import report
+from _common import calib_us, report
 
 from flightstack.config.control import load_control
 from flightstack.config.mission import load_mission
@@ -74,7 +75,7 @@ def sim_second_s(model, control, mission, seconds: float = 10.0) -> float:
     t0 = time.perf_counter()
     chk.simulate(
         model, control_params(control), pipe, 0.3, traj, q, cc.control_rate_hz,
-        cc.physics_rate_hz, False, np.array([], int), np.array([0]),
+        cc.physics_rate_hz, False, np.array([], int), np.array([0]), kernels=False,
     )  # fmt: skip
     return (time.perf_counter() - t0) / seconds
 
@@ -99,8 +100,9 @@ def main() -> int:
     mission = load_mission(args.mission)
 
     plan_once(model, robot, control, mission)  # warm-up (imports, caches)
-    base, full, nocheck, stage = [], [], [], {}
+    base, full, nocheck, stage, calib = [], [], [], {}, []
     for _ in range(args.rounds):
+        calib.append(calib_us())
         base.append(sim_second_s(model, control, mission))
         plan, dt, stamps = plan_once(model, robot, control, mission)
         full.append(dt)
@@ -121,6 +123,8 @@ def main() -> int:
     rows += [
         ("baseline: one closed-loop simulated second", 1e3 * sim_s, "ms"),
         ("plan time / baseline", med / sim_s, "sim-s"),
+        ("calib_us (stock filterpy UKF step)", statistics.median(calib), "us"),
+        ("plan time / calib_us", med / (statistics.median(calib) * 1e-6), "calib"),
         (
             "check: simulated / fast-forwarded",
             s["check_simulated_s"],
@@ -143,6 +147,8 @@ def main() -> int:
         "worst_perpendicularity_deg": round(s["worst_perpendicularity_deg"], 3),
         "baseline_sim_second_s": round(sim_s, 5),
         "plan_time_in_sim_seconds": round(med / sim_s, 2),
+        "calib_us": round(statistics.median(calib), 1),
+        "plan_time_in_calib": round(med / (statistics.median(calib) * 1e-6), 0),
         "check_simulated_s": round(s["check_simulated_s"], 2),
         "target_plan_time_s": TARGET_PLAN_S,
         "target_met": bool(med <= TARGET_PLAN_S),

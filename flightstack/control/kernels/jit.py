@@ -63,8 +63,6 @@ def source_stamp() -> str:
     h = hashlib.sha256(numba.__version__.encode())
     for name in SOURCES:
         spec = importlib.util.find_spec(name)
-        if spec is None:  # TEMP
-            continue
         h.update(Path(spec.origin).read_bytes())
     return h.hexdigest()
 
@@ -109,8 +107,6 @@ def warm_up() -> float:
         return _state["seconds"]
     t0 = time.perf_counter()
     for name in SOURCES:
-        if importlib.util.find_spec(name) is None:  # TEMP
-            continue
         importlib.import_module(name)  # every kernel and its warmer registered
     stamp = source_stamp()
     _check_stamps(stamp)
