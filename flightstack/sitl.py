@@ -177,7 +177,9 @@ def _run(opts: SitlOptions, run_dir: Path, sim_log, stack_log) -> RunResult:
         result.started = True
         print(f"sitl: scenario {result.scenario} seed {result.seed} "
               f"({ready.get('mode')}); logs in {run_dir}", file=sys.stderr)  # fmt: skip
-        watch = MissionWatch(run_cfg["bus"]["listen"][0], run_cfg["vehicle"]["namespace"])
+        watch = MissionWatch(
+            run_cfg["bus"]["listen"][0], run_cfg["vehicle"]["namespace"], wall_clock=realtime
+        )
         while sim.poll() is None and stack.poll() is None:
             time.sleep(0.2)
             watch.poll()

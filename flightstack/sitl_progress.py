@@ -20,8 +20,18 @@ SOURCES = ("mission", "flight")  # whose events are shown (the rest is in the lo
 
 
 class MissionWatch:
-    def __init__(self, endpoint: str, namespace: str, every_s: float = 10.0, out=sys.stderr):
+    def __init__(
+        self,
+        endpoint: str,
+        namespace: str,
+        every_s: float = 10.0,
+        out=sys.stderr,
+        wall_clock: bool | None = None,
+    ):
+        """``wall_clock``: the stack's clock if the caller knows it (None: learnt from its
+        ``health/executive``, the first messages then show the stack's raw times)."""
         self.out = out
+        self._wall_clock = wall_clock
         self.every_s = every_s
         self._lock = threading.Lock()
         self._events: list[Event] = []
@@ -62,7 +72,9 @@ class MissionWatch:
     def t0_s(self) -> float:
         """Where the shown times start: 0 in lockstep (simulated time), the first stack time
         heard on the wall clock (whose times are the host's monotonic clock)."""
-        wall = self.executive is not None and self.executive.clock == "wall"
+        wall = self._wall_clock
+        if wall is None:
+            wall = self.executive is not None and self.executive.clock == "wall"
         return self._t_first if wall and self._t_first is not None else 0.0
 
     def poll(self) -> None:

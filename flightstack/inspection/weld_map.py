@@ -50,14 +50,21 @@ def interpolate_poses(
 
     Linear in position; the quaternion ``[w, x, y, z]`` is interpolated component-wise after
     aligning signs and normalised (nlerp: exact enough between 1 kHz estimates). A query is
-    valid when pose samples bracket it no more than ``max_gap_s`` apart.
+    valid when pose samples bracket it no more than ``max_gap_s`` apart. A repeated sample
+    time (an estimate republished while no new IMU frame came, on the wall clock) keeps its
+    first sample; times that go back are an error.
     """
     t_pose = np.asarray(t_pose, dtype=float)
     t_query = np.asarray(t_query, dtype=float)
+    step = np.diff(t_pose)
+    if np.any(step < 0.0):
+        raise ValueError("pose sample times must not decrease")
+    if np.any(step == 0.0):
+        keep = np.concatenate(([True], step > 0.0))
+        t_pose, p_W = t_pose[keep], np.asarray(p_W)[keep]
+        q_W = None if q_W is None else np.asarray(q_W)[keep]
     n = t_pose.size
-    if n < 2 or np.any(np.diff(t_pose) <= 0.0):
-        if n >= 2:
-            raise ValueError("pose sample times must increase strictly")
+    if n < 2:
         return np.zeros((t_query.size, 3)), None, np.zeros(t_query.size, bool)
     j = np.clip(np.searchsorted(t_pose, t_query, side="right"), 1, n - 1)
     t0, t1 = t_pose[j - 1], t_pose[j]

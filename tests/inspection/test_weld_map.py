@@ -95,6 +95,19 @@ def test_poses_are_interpolated_and_gaps_are_flagged():
     assert z[0] == pytest.approx([0.0, 0.0, 1.0])
 
 
+
+def test_a_republished_pose_is_dropped_and_time_going_back_is_an_error():
+    """On the wall clock the estimator republishes its last estimate when no IMU frame came
+    in a tick: the log then holds the same sample time twice."""
+    t = np.array([0.0, 0.001, 0.001, 0.002])
+    p = np.stack([t, t, t], axis=1)
+    p[2] = 5.0  # a repeat keeps its first sample: this one must not be used
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (4, 1))
+    pq, _, ok = interpolate_poses(np.array([0.0015]), t, p, q, 0.05)
+    assert ok.all() and pq[0] == pytest.approx([0.0015] * 3)
+    with pytest.raises(ValueError, match="must not decrease"):
+        interpolate_poses(np.array([0.0015]), t[::-1], p, q, 0.05)
+
 def _weld_line(s, cfg, thr):
     scan = s.scan
     w_l, w_w = features(s.cal, scan.w)
