@@ -32,6 +32,8 @@ from pathlib import Path
 
 import yaml
 
+from .daemon.realtime import cpus_besides
+
 SIM_READY_TIMEOUT_S = 30.0
 
 
@@ -53,9 +55,27 @@ def _stop(proc: subprocess.Popen, name: str, timeout_s: float = 10.0) -> int:
     return proc.returncode
 
 
-def write_run_config(stack_path: Path, ready: dict, out: Path, mocap_port: int) -> Path:
-    """The run's stack.yaml in ``out``: the repository's, pointed at the simulator."""
+def loop_cpu(stack_path: Path, realtime: bool) -> int:
+    """On the wall clock, the CPU kept for the daemon's loop: ``executive.cpu`` if set, else
+    the last CPU this process may use when there are two or more (-1: none kept). The
+    simulator then runs on the others (see :mod:`flightstack.daemon.realtime`)."""
+    if not realtime:
+        return -1
+    cpu = int(yaml.safe_load(stack_path.read_text())["executive"].get("cpu", -1))
+    allowed = sorted(os.sched_getaffinity(0))
+    if cpu < 0 and len(allowed) >= 2:
+        cpu = allowed[-1]
+    return cpu
+
+
+def write_run_config(
+    stack_path: Path, ready: dict, out: Path, mocap_port: int, cpu: int = -1
+) -> Path:
+    """The run's stack.yaml in ``out``: the repository's, pointed at the simulator (and, on
+    the wall clock, the loop on ``cpu``)."""
     data = yaml.safe_load(stack_path.read_text())
+    if cpu >= 0:
+        data["executive"]["cpu"] = cpu
     links = data["links"]
     links["tk3"]["device"] = ready["tk3"]
     links["arm"]["device"] = ready["arm"]
@@ -147,7 +167,14 @@ def _run(opts: SitlOptions, run_dir: Path, sim_log, stack_log) -> RunResult:
         sim_cmd += ["--realtime"]
     if duration_s:
         sim_cmd += ["--duration", str(duration_s)]
-    sim = subprocess.Popen(sim_cmd, stderr=sim_log)
+    cpu = loop_cpu(stack_path, realtime)
+    sim_cpus = cpus_besides(cpu) if cpu >= 0 else None
+
+    def keep_off_the_loop_cpu() -> None:  # in the child, before exec: all its threads inherit
+        if sim_cpus:
+            os.sched_setaffinity(0, sim_cpus)
+
+    sim = subprocess.Popen(sim_cmd, stderr=sim_log, preexec_fn=keep_off_the_loop_cpu)
     stack = None
     watch = None
     interrupted = False
@@ -168,7 +195,7 @@ def _run(opts: SitlOptions, run_dir: Path, sim_log, stack_log) -> RunResult:
         ready = json.loads(ready_file.read_text())
         result.scenario = str(ready.get("scenario", scenario))
         result.seed = ready.get("seed", seed)
-        cfg = write_run_config(stack_path, ready, run_dir, mocap_port)
+        cfg = write_run_config(stack_path, ready, run_dir, mocap_port, cpu)
         run_cfg = yaml.safe_load(cfg.read_text())
         stack_cmd = [sys.executable, "-m", "flightstack.cli", "run", "--config", str(cfg)]
         if not realtime:

@@ -287,6 +287,7 @@ class Executive:
         self.gc_runs = 0
         self.gc_max_us = 0.0
         self._gc_was_enabled = False
+        self._clock_started = False
 
     # ---- wiring -----------------------------------------------------------------------------
 
@@ -344,7 +345,13 @@ class Executive:
             r.task.name: self.bus.publisher(f"health/task/{r.task.name}") for r in self._runs
         }
         self._pub_event = self.bus.publisher("events")
-        self._pub_topics: dict[str, Publisher] = {}
+        # Every topic's counter publisher now: declaring one on Zenoh costs milliseconds
+        # (3-25 ms measured with a remote session attached), never to be paid in a tick.
+        self._pub_topics: dict[str, Publisher] = {
+            t: self.bus.publisher(f"health/topic/{t}")
+            for t in self.bus.topics()
+            if not t.startswith("health/")
+        }
         self._topics_to_report: list[str] = []
         # Everything made at start-up (modules, models, plans) is never scanned again, and no
         # automatic collection may start inside a tick: the executive collects in idle time.
@@ -352,14 +359,19 @@ class Executive:
         gc.freeze()
         self._gc_was_enabled = gc.isenabled()
         gc.disable()
-        self.clock.start(self.period_s)
-        self._window_t0 = time.perf_counter()
         self._started = True
+        self._clock_started = False
 
     # ---- running ----------------------------------------------------------------------------
 
     def tick(self) -> None:
         """Wait for the next tick and run the tasks due at it."""
+        if not self._clock_started:
+            # Tick 0 is now, not when the tasks were set up: what the daemon does between
+            # (the host's real-time set-up, locking memory: up to a second) is no slip.
+            self.clock.start(self.period_s)
+            self._window_t0 = time.perf_counter()
+            self._clock_started = True
         k = self.k
         t_tick = self.clock.wait_for_tick(k)
         wall = isinstance(self.clock, WallClock)

@@ -20,6 +20,8 @@ import traceback
 from collections.abc import Callable
 from typing import Any
 
+from .os_thread import name_os_thread
+
 
 class Job:
     """The future result of one submitted call."""
@@ -71,6 +73,7 @@ class Worker:
         self._thread.join(timeout_s)
 
     def _run(self) -> None:
+        name_os_thread(self.name)
         while True:
             item = self._q.get()
             if item is None:

@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from ..core.os_thread import name_os_thread
 from .arm_dynamixel import ArmReading, DynamixelArm, ServoHealth
 
 
@@ -73,6 +74,7 @@ class ArmBusThread:
         self._thread.join(timeout_s)
 
     def _run(self) -> None:
+        name_os_thread("arm-bus")
         while True:
             self._wake.wait()
             self._wake.clear()

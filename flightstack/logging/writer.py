@@ -24,6 +24,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..core.os_thread import name_os_thread
 from . import ulog
 
 _IOV_MAX = 512  # buffers per writev call (Linux allows 1024)
@@ -138,6 +139,7 @@ class UlogFileWriter:
     # ---- writer thread ----------------------------------------------------------------------
 
     def _run(self) -> None:
+        name_os_thread("ulog-writer")
         next_flush = time.monotonic() + self.flush_period_s
         while True:
             with self._cond:

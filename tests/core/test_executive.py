@@ -182,6 +182,26 @@ def test_wall_clock_keeps_rate_and_counts_slips():
     assert elapsed == pytest.approx((ex.k) / 1000.0, abs=0.02)
 
 
+def test_tick_0_is_at_the_first_tick_not_at_set_up():
+    """What the daemon does between setting the tasks up and running (the host's real-time
+    set-up, locking memory) is not a run of missed periods."""
+    tick = Recorder(timing(1000), "tick", [])
+    ex = Executive(InMemoryBus(), WallClock(), [tick])
+    ex.start()
+    time.sleep(0.05)  # 50 periods
+    ex.run(max_ticks=20)
+    assert ex.ticks_skipped < 5  # (a loaded machine may skip a few; 50 before the fix)
+
+
+def test_the_topic_counter_publishers_exist_before_the_first_tick():
+    """Declaring a publisher on Zenoh takes milliseconds: none may be made inside a tick."""
+    prod = Producer(timing(1000, order=0), "prod")
+    bus = InMemoryBus()
+    ex = Executive(bus, SimClock(), [prod])
+    ex.start()
+    assert bus.has_publisher("health/topic/imu")
+
+
 def test_topic_counters_are_reported_after_the_tasks():
     prod = Producer(timing(1000, order=0), "prod")
     cons = Consumer(timing(500, order=1), "cons")

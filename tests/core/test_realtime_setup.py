@@ -50,10 +50,12 @@ def test_the_wall_clock_gets_what_the_host_allows_and_says_so():
         lock_memory=False,
     )
     before = sys.getswitchinterval()
+    cpus = os.sched_getaffinity(0)
     try:
         out = _in_a_thread(lambda: apply_realtime(ex, wall_clock=True))
     finally:
         sys.setswitchinterval(before)
+        os.sched_setaffinity(0, cpus)  # the set-up moved this thread off cpu 0
     r = out["value"]
     if "SCHED_FIFO 10" in r.got:  # a host that allows it (root, or RLIMIT_RTPRIO >= 10)
         assert out["policy"] == os.SCHED_FIFO
@@ -64,3 +66,39 @@ def test_the_wall_clock_gets_what_the_host_allows_and_says_so():
     assert "real time: " in r.line() and (not r.denied or "denied: " in r.line())
     # only that thread: this one keeps its policy
     assert os.sched_getscheduler(0) == os.SCHED_OTHER
+
+
+def test_the_loop_gets_its_cpu_and_every_other_thread_leaves_it():
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        import pytest
+
+        pytest.skip("one CPU: nothing to keep apart")
+    loop_cpu = cpus[-1]
+    ex = replace(
+        load_stack(ROOT / "config/stack.yaml").executive,
+        sched_policy="other",
+        cpu=loop_cpu,
+        lock_memory=False,
+    )
+    stop = threading.Event()
+    seen = {}
+
+    def other():  # a thread made before the set-up, as Zenoh's and the drivers' are
+        stop.wait(5.0)
+        seen["cpus"] = os.sched_getaffinity(0)
+
+    t = threading.Thread(target=other)
+    t.start()
+    before = sys.getswitchinterval()
+    try:
+        out = _in_a_thread(lambda: apply_realtime(ex, wall_clock=True))
+    finally:
+        sys.setswitchinterval(before)
+        stop.set()
+        t.join()
+        os.sched_setaffinity(0, set(cpus))  # this thread was moved too: give it back
+    r = out["value"]
+    assert out["cpus"] == {loop_cpu}
+    assert seen["cpus"] == set(cpus) - {loop_cpu}
+    assert any("other thread(s) off it" in g for g in r.got)

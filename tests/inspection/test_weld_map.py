@@ -95,7 +95,6 @@ def test_poses_are_interpolated_and_gaps_are_flagged():
     assert z[0] == pytest.approx([0.0, 0.0, 1.0])
 
 
-
 def test_a_republished_pose_is_dropped_and_time_going_back_is_an_error():
     """On the wall clock the estimator republishes its last estimate when no IMU frame came
     in a tick: the log then holds the same sample time twice."""
@@ -107,6 +106,7 @@ def test_a_republished_pose_is_dropped_and_time_going_back_is_an_error():
     assert ok.all() and pq[0] == pytest.approx([0.0015] * 3)
     with pytest.raises(ValueError, match="must not decrease"):
         interpolate_poses(np.array([0.0015]), t[::-1], p, q, 0.05)
+
 
 def _weld_line(s, cfg, thr):
     scan = s.scan

@@ -17,7 +17,7 @@ that figures of different hours compare as ratios (figure / calib_us).
 Targets (issue 16): slip_ratio_1khz <= 0.001, lateness_p99_us_1khz <= 300, slip_ratio_500hz <=
 0.001, no task's p99 over its budget; hot path <= 150 us per ms.
 
-Usage: python tools/bench/realtime.py [--duration S] [--scenario NAME] [--keep DIR]
+Usage: python tools/bench/realtime.py [--duration S] [--scenario NAME] [--keep DIR] [--config F]
 """
 
 from __future__ import annotations
@@ -134,11 +134,14 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=75.0, help="plant seconds flown")
     ap.add_argument("--scenario", default="nominal")
     ap.add_argument("--keep", help="keep the run folder here")
+    ap.add_argument("--config", help="stack config to fly (default config/stack.yaml)")
     args = ap.parse_args()
     calib0 = calib_us()
     run = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="othex-rt-bench-"))
     cmd = [sys.executable, "-m", "flightstack.cli", "sitl", "--realtime", "--scenario",
            args.scenario, "--duration", str(args.duration), "--out", str(run)]  # fmt: skip
+    if args.config:
+        cmd += ["--config", str(Path(args.config).resolve())]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     if not (run / "metrics.json").exists():
         print(proc.stderr[-3000:], file=sys.stderr)
