@@ -23,9 +23,10 @@ from .core.clock import Clock, SimClock, WallClock
 from .core.executive import Executive, Task, TaskTiming, WiringError
 from .core.worker import Worker
 from .core.zenoh_session import open_session
+from .drivers.arm_process import ArmBusProcess
 from .model import build_model
 from .tasks.arm_control import ArmControlTask
-from .tasks.arm_link import ArmLinkTask, make_arm
+from .tasks.arm_link import ArmLinkTask, arm_config, make_arm
 from .tasks.controller import ControllerTask
 from .tasks.ec_features import make_ec_features_task
 from .tasks.ec_link import EcLinkTask, make_ec
@@ -102,7 +103,12 @@ class BuildContext:
         return self._driver(f"tk3 link ({self.cfg.links.tk3.device})", make)
 
     def arm(self):
+        """Lockstep: the opened arm, cycled in the task (reproducible). Wall clock: the arm's
+        own process, which opens it (its SDK work never holds the loop's GIL)."""
+
         def make():
+            if not self.lockstep:
+                return ArmBusProcess(arm_config(self.cfg.links.arm))
             arm = make_arm(self.cfg.links.arm)
             arm.open()
             return arm
@@ -141,7 +147,7 @@ TASK_FACTORIES: dict[str, TaskFactory] = {
     "fc_rx": lambda ctx, t: FcRxTask(t, ctx.fc(), ctx.cfg.links),
     "fc_tx": lambda ctx, t: FcTxTask(t, ctx.fc()),
     "fc_ack": lambda ctx, t: FcAckTask(t, ctx.fc()),
-    "arm_link": lambda ctx, t: ArmLinkTask(t, ctx.arm(), ctx.cfg.links, threaded=not ctx.lockstep),
+    "arm_link": lambda ctx, t: ArmLinkTask(t, ctx.arm(), ctx.cfg.links),
     "mocap_link": lambda ctx, t: MocapLinkTask(t, ctx.mocap(), ctx.cfg.links),
     "ec_link": lambda ctx, t: EcLinkTask(t, ctx.ec(), ctx.cfg.links),
     "ec": lambda ctx, t: make_ec_features_task(t, ctx.cfg.inspection),

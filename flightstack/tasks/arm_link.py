@@ -6,10 +6,11 @@ on) and reads the present state, published on ``arm/state``; every ``health_peri
 servo's error status, voltage and temperature is read too. A bus that stops answering is
 reported on ``health``.
 
-On the wall clock the cycles run on the driver's thread
-(:class:`~flightstack.drivers.arm_thread.ArmBusThread`): the task, at a multiple of the cycle
-rate, publishes each finished cycle as soon as it sees it (stamped when the answer arrived)
-and asks for the next, and never waits for the servos. In lockstep SITL the cycle runs inside
+On the wall clock the cycles run in the driver's process
+(:class:`~flightstack.drivers.arm_process.ArmBusProcess`): the task, at a multiple of the
+cycle rate, publishes each finished cycle as soon as it sees it (stamped when the answer
+arrived) and asks for the next, and never waits for the servos nor shares the GIL with their
+driver. In lockstep SITL the cycle runs inside
 the task, at a fixed tick (reproducible: the simulator answers from the step the tick's
 acknowledgement made), and the time spent waiting for its answer is declared as
 ``wait_s``, not counted against the budget.
@@ -24,25 +25,27 @@ from ..config.links import ArmSection, LinksConfig
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ArmCmd, ArmState, ComponentHealth
 from ..drivers.arm_dynamixel import MX28_2, MX64_2, ArmConfig, DynamixelArm
-from ..drivers.arm_thread import ArmBusThread, ArmCycle
+from ..drivers.arm_process import ArmBusProcess, ArmCycle
 
 SERVO_IDS = (1, 2)  # joint 1: MX-64 (2.0), joint 2: MX-28 (2.0)
 COMMAND_STALE_S = 0.5
 HEALTH_PERIOD_S = 0.1
 
 
-def make_arm(section: ArmSection) -> DynamixelArm:
-    return DynamixelArm(
-        ArmConfig(
-            path=section.device,
-            baud=section.baud,
-            servo_ids=SERVO_IDS,
-            model_numbers=(MX64_2, MX28_2),
-            velocity_limit_rad_s=section.velocity_limit_rad_s,
-            latency_timer_ms=section.latency_timer_ms,
-            health_period_s=section.health_period_s,
-        )
+def arm_config(section: ArmSection) -> ArmConfig:
+    return ArmConfig(
+        path=section.device,
+        baud=section.baud,
+        servo_ids=SERVO_IDS,
+        model_numbers=(MX64_2, MX28_2),
+        velocity_limit_rad_s=section.velocity_limit_rad_s,
+        latency_timer_ms=section.latency_timer_ms,
+        health_period_s=section.health_period_s,
     )
+
+
+def make_arm(section: ArmSection) -> DynamixelArm:
+    return DynamixelArm(arm_config(section))
 
 
 class ArmLinkTask(Task):
@@ -50,10 +53,13 @@ class ArmLinkTask(Task):
     outputs = ("arm/state", "health")
 
     def __init__(
-        self, timing: TaskTiming, arm: DynamixelArm, links: LinksConfig, threaded: bool = True
+        self, timing: TaskTiming, driver: DynamixelArm | ArmBusProcess, links: LinksConfig
     ):
+        """``driver``: an opened arm, cycled inside the task (lockstep), or the arm's process
+        (wall clock)."""
         super().__init__(timing, "arm_link")
-        self.arm = arm
+        self.arm = driver if isinstance(driver, DynamixelArm) else None
+        self.bus_process = driver if isinstance(driver, ArmBusProcess) else None
         self.silent_after_s = links.silent_after_s
         ratio = timing.rate_hz / links.arm.cycle_hz
         if ratio < 1 or abs(ratio - round(ratio)) > 1e-9:
@@ -63,7 +69,6 @@ class ArmLinkTask(Task):
             )
         self._every = round(ratio)
         self._runs = 0
-        self.bus_thread = ArmBusThread(arm) if threaded else None
         self._voltage = [0.0, 0.0]
         self._temperature = [0.0, 0.0]
         self._hw_error = [0, 0]
@@ -84,12 +89,12 @@ class ArmLinkTask(Task):
     def step(self, t_s: float) -> None:
         due = self._runs % self._every == 0
         self._runs += 1
-        if self.bus_thread is not None:
-            cycle = self.bus_thread.take()
+        if self.bus_process is not None:
+            cycle = self.bus_process.take()
             if cycle is not None:
                 self._on_cycle(cycle, t_s)
             if due:
-                self.bus_thread.request(self._command(t_s), t_s)
+                self.bus_process.request(self._command(t_s), t_s)
         elif due:
             blocked = self.arm.blocked_s
             self.arm.write_velocities(self._command(t_s))
@@ -127,8 +132,9 @@ class ArmLinkTask(Task):
     def _publish_health(self, t_s: float) -> None:
         silent = t_s - self._last_ok_s > self.silent_after_s
         bad = silent or any(self._hw_error)
-        c = self.arm.counters()
-        skips = self.bus_thread.busy_skips if self.bus_thread is not None else 0
+        driver = self.bus_process if self.bus_process is not None else self.arm
+        c = driver.counters()
+        skips = self.bus_process.busy_skips if self.bus_process is not None else 0
         self.pub_health.publish(
             ComponentHealth(
                 t_s,
@@ -137,17 +143,18 @@ class ArmLinkTask(Task):
                 level=ComponentHealth.FAILED if bad else ComponentHealth.OK,
                 flags=int(silent) | (int(any(self._hw_error)) << 1),
                 rate_hz=self.timing.rate_hz / self._every if not silent else 0.0,
-                errors=c["write_failures"]
-                + c["read_failures"]
-                + c["health_failures"]
+                errors=c.get("write_failures", 0)
+                + c.get("read_failures", 0)
+                + c.get("health_failures", 0)
                 + self.cycle_errors,
                 text="silent" if silent else f"hw_error {self._hw_error} busy {skips}",
             )
         )
 
     def shutdown(self) -> None:
-        if self.bus_thread is not None:
-            self.bus_thread.stop()
+        if self.bus_process is not None:
+            self.bus_process.stop()  # zero velocity, close, in the process
+            return
         try:
             self.arm.close()  # zero velocity, then close
         except Exception as e:  # the bus is already gone (cable pulled, simulator ended)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import struct
 
 import dynamixel_sdk as dxl
@@ -136,46 +137,66 @@ def test_stuffing_round_trip() -> None:
 # ---- the bus on the driver's thread -----------------------------------------------------------
 
 
-def test_the_bus_thread_runs_cycles_without_holding_the_caller(arm_bus) -> None:
-    import threading
+def test_the_bus_process_runs_cycles_without_holding_the_caller(serve) -> None:
     import time
 
-    from flightstack.drivers.arm_thread import ArmBusThread
+    from flightstack.drivers.arm_process import ArmBusProcess
 
-    arm, bus, server = arm_bus
+    bus = DynamixelBus()
+    server, port = serve(bus)
     with server.lock:
         bus.servo(1).set_measurement(1.5, 0.3, 12.0, 40.0)
-    t = ArmBusThread(arm)
+    proc = ArmBusProcess(ArmConfig(path=port.path, latency_timer_ms=LATENCY_TIMER_MS))
     try:
+        assert proc.pid != os.getpid() and bus.servo(1).torque_enabled  # opened by the child
         t0 = time.perf_counter()
-        t.request([0.8, -0.4], t_s=1.0)
+        proc.request([0.8, -0.4], t_s=1.0)
         handed_over_s = time.perf_counter() - t0
         cycle = None
-        deadline = time.monotonic() + 2.0
+        deadline = time.monotonic() + 5.0
         while cycle is None and time.monotonic() < deadline:
-            cycle = t.take()
+            cycle = proc.take()
             time.sleep(0.0005)
         assert cycle is not None and cycle.error == ""
         # the request returned before the servos answered: the cycle took longer than it
         assert handed_over_s < cycle.duration_s
         assert cycle.reading is not None
         assert cycle.reading.position_rad[0] == pytest.approx(1.5, abs=2e-3)
-        assert cycle.t_request_s == 1.0 and cycle.t_sample_s > t0
+        # stamped on the monotonic clock both processes share
+        assert cycle.t_request_s == 1.0 and t0 < cycle.t_sample_s < time.perf_counter()
+        assert cycle.counters["cycles"] == 1 and proc.counters()["read_failures"] == 0
         with server.lock:
             assert bus.servo(1).goal_velocity_rad_s == pytest.approx(0.8, abs=0.013)
-        assert t.take() is None  # a cycle is taken once
-        # while the bus is busy, another request replaces the pending command
-        t.request([0.1, 0.1], 2.0)
-        t.request([0.2, 0.2], 2.1)
-        deadline = time.monotonic() + 2.0
-        while t.cycles < 3 and time.monotonic() < deadline:
+        assert proc.take() is None  # a cycle is taken once
+        # requests sent while a cycle runs: the newest wins
+        for k in range(5):
+            proc.request([0.1 * k, 0.1], 2.0 + k)
+        deadline = time.monotonic() + 5.0
+        last = None
+        while time.monotonic() < deadline:
+            c = proc.take()
+            last = c or last
+            if last is not None and last.t_request_s == 6.0:
+                break
             time.sleep(0.001)
+        assert last is not None and last.t_request_s == 6.0
         with server.lock:
-            assert bus.servo(1).goal_velocity_rad_s == pytest.approx(0.2, abs=0.013)
-        assert t.cycles <= 3
+            assert bus.servo(1).goal_velocity_rad_s == pytest.approx(0.4, abs=0.013)
+        assert proc.cycles <= 6
     finally:
-        t.stop()
-    assert not any(th.name == "arm-bus" and th.is_alive() for th in threading.enumerate())
+        proc.stop()
+    assert proc._proc.exitcode == 0
+    with server.lock:  # the process stopped the servos as it closed the bus
+        assert bus.servo(1).goal_velocity_rad_s == 0.0
+    gone = proc.take()  # a process that ended says so, every time it is asked
+    assert gone is not None and gone.reading is None and "stopped" in gone.error
+
+
+def test_a_bus_process_that_cannot_open_the_bus_says_why(tmp_path) -> None:
+    from flightstack.drivers.arm_process import ArmBusProcess, ArmProcessError
+
+    with pytest.raises(ArmProcessError, match="no-such-port"):
+        ArmBusProcess(ArmConfig(path=str(tmp_path / "no-such-port")))
 
 
 def test_the_sdk_waits_in_the_kernel_not_in_a_spin(arm_bus) -> None:
