@@ -38,7 +38,8 @@ links:
     ramp_down_s: 1.0
     command_timeout_s: 0.5    # older propeller command: ramp down, stop
     imu_timeout_s: 0.5        # no IMU for this long: IMU absent
-    min_rate_ratio: 0.8       # a stream below 80 % of its rate is a failure
+    min_rate_ratio: 0.8       # a stream below 80 % of its rate...
+    rate_fail_s: 1.0          # s, [0, 10]: ...for this long is a failure (motors cut)
     lockstep_timeout_s: 10.0  # SITL: no IMU for this long ends the run
     lockstep_pipelined: true  # SITL: the simulator steps while the stack computes (its
                               # default; false with firmware_sim --actuation-delay-ticks 0)

@@ -77,7 +77,11 @@ def finish_run(opts, run_dir: Path, run, wall_s: float) -> int:
         "seed": run.seed,
         "sim_time_s": sim_s,
         "wall_time_s": wall_s,
-        "rtf": sim_s / run.flight_wall_s if run.flight_wall_s > 0 else None,
+        # lockstep: simulated over wall time from the daemon's first status (its set-up is
+        # not flight); wall clock: the plant's time over the whole run's, ~1 by design
+        "rtf": (sim_s / wall_s if wall_s > 0 else None)
+        if opts.realtime
+        else (sim_s / run.flight_wall_s if run.flight_wall_s > 0 else None),
         **m,
     }
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import socket
 import subprocess
@@ -33,6 +34,8 @@ import yaml
 
 from flightstack.core.msgs import ComponentHealth, MessageFormatError, decode_any
 from flightstack.core.zenoh_session import open_session
+from flightstack.daemon.realtime import cpus_besides
+from flightstack.sitl import loop_cpu
 
 ROOT = Path(__file__).resolve().parents[1]
 MIN_RATE_RATIO = 0.95  # of the configured rate, every link (issue 16: the whole stack keeps up)
@@ -200,7 +203,15 @@ def main() -> int:
         path = getattr(args, f"sim_{dev}")
         if path:
             sim_cmd += [f"--{dev}-device", path]
-    sim = subprocess.Popen(sim_cmd)
+    # as flightstack sitl --realtime: a CPU kept for the daemon's loop, the simulator beside
+    cpu = loop_cpu(Path(args.config), realtime=True)
+    sim_cpus = cpus_besides(cpu) if cpu >= 0 else None
+
+    def keep_off_the_loop_cpu() -> None:
+        if sim_cpus:
+            os.sched_setaffinity(0, sim_cpus)
+
+    sim = subprocess.Popen(sim_cmd, preexec_fn=keep_off_the_loop_cpu)
     stack_proc = None
     watch = None
     try:
@@ -221,6 +232,7 @@ def main() -> int:
         links["arm"]["latency_timer_ms"] = max(links["arm"]["latency_timer_ms"], timer_ms)
         endpoint = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
         stack["bus"]["listen"] = [endpoint]
+        stack["executive"]["cpu"] = cpu
         stack["logging"]["directory"] = str(link_dir)
         stack["gcs"]["link"]["bind_port"] = 0
         cfg = link_dir / "stack.yaml"

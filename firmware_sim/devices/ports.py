@@ -43,6 +43,8 @@ class _FdPort:
 
     def __init__(self) -> None:
         self._fd = -1
+        self._poller = None  # select.poll() of _poller_fd
+        self._poller_fd = -1
         self.bytes_rx = 0
         self.bytes_tx = 0
         self.tx_dropped_bytes = 0  # bytes the kernel would not take (buffer full, no reader)
@@ -55,8 +57,18 @@ class _FdPort:
         return self._fd >= 0
 
     def read(self, max_bytes: int = 4096) -> bytes:
-        """What is available now (possibly ``b""``); never blocks."""
+        """What is available now (possibly ``b""``); never blocks.
+
+        Looks first (``poll``, no timeout): a tty read that finds no input waits for the
+        tty's pending buffer work on a kernel worker, even when non-blocking (Linux
+        ``n_tty_read``), which on a busy machine took milliseconds of a plant step."""
         if self._fd < 0:
+            return b""
+        if self._poller_fd != self._fd:
+            self._poller = select.poll()
+            self._poller.register(self._fd, select.POLLIN)
+            self._poller_fd = self._fd
+        if not self._poller.poll(0):
             return b""
         try:
             data = os.read(self._fd, max_bytes)

@@ -11,6 +11,12 @@ the port and counts it; :meth:`SerialPort.read`/:meth:`write` then return nothin
 ``reopen_interval_s``, try to open the same path again. A stable path (``/dev/serial/by-id/…``
 on the robot, a symlink in SITL) makes the device findable when it comes back.
 
+A read looks first (``poll`` with no timeout) and reads only when the kernel has bytes or a
+hang-up to give: Linux's ``n_tty_read`` finding no input waits for the tty's pending buffer
+work (``tty_buffer_flush_work``), even on a non-blocking descriptor, and that work runs on a
+kernel worker of another CPU; on a busy machine it waited 1-6 ms inside the loop's tick
+(measured in real-time SITL: the ``fc_rx`` task's exec max, the loop pinned and SCHED_FIFO).
+
 On FTDI adapters the kernel's latency timer (``/sys/bus/usb-serial/devices/ttyUSBn/
 latency_timer``, 16 ms by default) delays every read; it must be 1 ms for a 1 kHz link.
 :func:`ftdi_latency_timer_ms` reads it so that the caller can refuse or warn.
@@ -22,6 +28,7 @@ import contextlib
 import errno
 import math
 import os
+import select
 import termios
 
 import serial
@@ -38,6 +45,7 @@ class SerialPort:
         self.reopen_interval_s = reopen_interval_s
         self._ser: serial.Serial | None = None
         self._fd = -1
+        self._poll = None  # select.poll() of the open descriptor
         self._next_try_s = -math.inf
         self.bytes_rx = 0
         self.bytes_tx = 0
@@ -73,6 +81,8 @@ class SerialPort:
                 raise SerialPortError(errno.ENODEV, f"cannot open {self.path}: {e}") from e
             return False
         self._ser, self._fd = ser, fd
+        self._poll = select.poll()
+        self._poll.register(fd, select.POLLIN)
         self.opens += 1
         return True
 
@@ -87,7 +97,7 @@ class SerialPort:
 
     def read(self, max_bytes: int = 4096) -> bytes:
         """What is available now (``b""`` if nothing, or if the device is gone)."""
-        if self._fd < 0:
+        if self._fd < 0 or not self._poll.poll(0):  # (POLLHUP/POLLERR are reported too)
             return b""
         try:
             data = os.read(self._fd, max_bytes)

@@ -8,9 +8,12 @@ Behaviour (matching the LAAS rotorcraft component):
 * command watchdog: a desired-velocity command older than ``command_timeout_s`` ramps the
   scale down to 0 over ``ramp_down_s`` and then stops the motors (``x``); so does ``stop``.
 * failures (→ ``x`` at once, phase FAILED until the next ``start``): a motor emergency flag,
-  a started motor that stops spinning, an IMU or motor rate below ``min_rate_ratio`` of the
-  requested rate, or the IMU absent (no sample for ``imu_timeout_s``) while motors turn.
-  Without motors turning, those conditions are only reported (``health``).
+  a started motor that stops spinning, the IMU absent (no sample for ``imu_timeout_s``), or
+  an IMU or motor rate below ``min_rate_ratio`` of the requested rate for ``rate_fail_s``
+  (reported at once, acted upon only if it lasts: a host stalled for tens of milliseconds
+  drops one 0.25 s window below the ratio, and cutting the motors in the air for it is the
+  failure), while motors turn. Without motors turning, those conditions are only reported
+  (``health``).
 
 The machine does no I/O and reads no clock: :meth:`step` takes the measured state and the time,
 and returns the frames to send and the scale to apply.
@@ -47,6 +50,7 @@ class SequencerConfig:
     command_timeout_s: float = 0.5
     imu_timeout_s: float = 0.5
     min_rate_ratio: float = 0.8
+    rate_fail_s: float = 1.0  # a rate below the ratio this long is a failure
     imu_rate_hz: float = 1000.0  # requested rates, against which the measured ones are judged
     motor_rate_hz: float = 1000.0
 
@@ -85,6 +89,7 @@ class Tk3Sequencer:
         self._pending: list[bytes] = []
         self._min_imu_hz = config.min_rate_ratio * config.imu_rate_hz  # below: a failure
         self._min_motor_hz = config.min_rate_ratio * config.motor_rate_hz
+        self._low_rate_since_s: float | None = None  # when the rates fell below the ratio
 
     # --- requests -----------------------------------------------------------------------
 
@@ -109,9 +114,9 @@ class Tk3Sequencer:
         self._pending = []
         cfg = self.config
         out.imu_present = s.now_s - s.last_imu_s <= cfg.imu_timeout_s
-        problem = self._problem(s, out.imu_present)
+        problem, acted = self._problem(s, out.imu_present)
         out.health = problem or "ok"
-        if problem and self.phase in _TURNING:
+        if acted and self.phase in _TURNING:
             self._fail(s.now_s, problem, out)
             return out
 
@@ -146,24 +151,33 @@ class Tk3Sequencer:
         elif s.now_s - self._since_s > cfg.start_timeout_s:
             self._fail(s.now_s, f"motor {self._motor + 1} did not start", out)
 
-    def _problem(self, s: LinkState, imu_present: bool) -> str:
+    def _problem(self, s: LinkState, imu_present: bool) -> tuple[str, bool]:
+        """The current problem ('' if none) and whether it is a failure now."""
         cfg = self.config
         if any(s.emergency):  # the loops only find which one
             for i in range(cfg.n_motors):
                 if s.emergency[i]:
-                    return f"motor {i + 1} emergency"
+                    return f"motor {i + 1} emergency", True
         if self.phase in _SPUN_UP and not all(s.spinning):
             for i in range(cfg.n_motors):
                 if not s.spinning[i]:
-                    return f"motor {i + 1} stopped"
+                    return f"motor {i + 1} stopped", True
         if not imu_present:
-            return "imu absent"
+            return "imu absent", True
+        low = ""
         if s.imu_rate_hz < self._min_imu_hz:  # False while nan
-            return f"imu rate {s.imu_rate_hz:.0f} Hz"
-        for i, r in enumerate(s.motor_rate_hz):
-            if r < self._min_motor_hz:
-                return f"motor {i + 1} rate {r:.0f} Hz"
-        return ""
+            low = f"imu rate {s.imu_rate_hz:.0f} Hz"
+        else:
+            for i, r in enumerate(s.motor_rate_hz):
+                if r < self._min_motor_hz:
+                    low = f"motor {i + 1} rate {r:.0f} Hz"
+                    break
+        if not low:
+            self._low_rate_since_s = None
+            return "", False
+        if self._low_rate_since_s is None:
+            self._low_rate_since_s = s.now_s
+        return low, s.now_s - self._low_rate_since_s >= cfg.rate_fail_s
 
     def _fail(self, now_s: float, why: str, out: StepOutput) -> None:
         out.frames.append(encode_stop())

@@ -63,6 +63,7 @@ class FcLink:
                     command_timeout_s=section.command_timeout_s,
                     imu_timeout_s=section.imu_timeout_s,
                     min_rate_ratio=section.min_rate_ratio,
+                    rate_fail_s=section.rate_fail_s,
                     imu_rate_hz=section.imu_rate_hz,
                     motor_rate_hz=section.motor_rate_hz,
                 ),

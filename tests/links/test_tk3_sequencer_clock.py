@@ -160,14 +160,33 @@ def test_stale_command_ramps_down_then_stops() -> None:
     ("kw", "why"),
     [
         ({"emergency": [False, True, False]}, "motor 2 emergency"),
-        ({"imu_rate_hz": 700.0}, "imu rate"),
-        ({"motor_rate_hz": [1000.0, 790.0, 1000.0]}, "motor 2 rate"),
         ({"last_imu_s": -1.0}, "imu absent"),
     ],
 )
 def test_failures_stop_the_motors_at_once(kw, why) -> None:
     seq, t = _started()
     out = seq.step(_state(t + 1.0, [True] * 3, **kw))
+    assert seq.phase == Phase.FAILED and why in seq.failure
+    assert out.frames == [tk3.encode_stop()] and not out.send_velocity
+
+
+@pytest.mark.parametrize(
+    ("kw", "why"),
+    [
+        ({"imu_rate_hz": 700.0}, "imu rate"),
+        ({"motor_rate_hz": [1000.0, 790.0, 1000.0]}, "motor 2 rate"),
+    ],
+)
+def test_a_low_rate_stops_the_motors_only_if_it_lasts(kw, why) -> None:
+    seq, t = _started()  # rate_fail_s 1.0 by default
+    out = seq.step(_state(t + 1.0, [True] * 3, **kw))
+    assert why in out.health and seq.phase != Phase.FAILED and out.send_velocity
+    out = seq.step(_state(t + 1.5, [True] * 3))  # one bad window (a host stall) is over
+    assert out.health == "ok" and seq.phase != Phase.FAILED
+    out = seq.step(_state(t + 2.0, [True] * 3, **kw))  # it starts again, and lasts
+    out = seq.step(_state(t + 2.9, [True] * 3, **kw))
+    assert seq.phase != Phase.FAILED
+    out = seq.step(_state(t + 3.0, [True] * 3, **kw))
     assert seq.phase == Phase.FAILED and why in seq.failure
     assert out.frames == [tk3.encode_stop()] and not out.send_velocity
 
