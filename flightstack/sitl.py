@@ -35,6 +35,7 @@ import yaml
 from .daemon.realtime import cpus_besides
 
 SIM_READY_TIMEOUT_S = 30.0
+SIM_PRIORITY = 40  # SCHED_FIFO of the simulator on the wall clock: below the loop's (50)
 
 
 def _free_port(kind: int) -> int:
@@ -173,6 +174,10 @@ def _run(opts: SitlOptions, run_dir: Path, sim_log, stack_log) -> RunResult:
     def keep_off_the_loop_cpu() -> None:  # in the child, before exec: all its threads inherit
         if sim_cpus:
             os.sched_setaffinity(0, sim_cpus)
+        if realtime:  # the plant stands for hardware with its own clock: no thread of the
+            # daemon (its Zenoh, logger, worker, arm process) may delay a step on its CPU
+            with contextlib.suppress(OSError):  # not allowed here: it runs as it can
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(SIM_PRIORITY))
 
     sim = subprocess.Popen(sim_cmd, stderr=sim_log, preexec_fn=keep_off_the_loop_cpu)
     stack = None

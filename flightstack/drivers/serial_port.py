@@ -11,11 +11,13 @@ the port and counts it; :meth:`SerialPort.read`/:meth:`write` then return nothin
 ``reopen_interval_s``, try to open the same path again. A stable path (``/dev/serial/by-id/…``
 on the robot, a symlink in SITL) makes the device findable when it comes back.
 
-A read looks first (``poll`` with no timeout) and reads only when the kernel has bytes or a
-hang-up to give: Linux's ``n_tty_read`` finding no input waits for the tty's pending buffer
-work (``tty_buffer_flush_work``), even on a non-blocking descriptor, and that work runs on a
-kernel worker of another CPU; on a busy machine it waited 1-6 ms inside the loop's tick
-(measured in real-time SITL: the ``fc_rx`` task's exec max, the loop pinned and SCHED_FIFO).
+A read asks first how many bytes the line discipline holds (``FIONREAD``) and reads only when
+there are some: Linux's ``n_tty_read`` and ``n_tty_poll`` finding no input wait for the tty's
+pending buffer work (``tty_buffer_flush_work``), even on a non-blocking descriptor, and that
+work runs on a kernel worker of another CPU; on a busy machine it held the loop's tick for
+1-6 ms (real-time SITL, the loop pinned and SCHED_FIFO: the ``fc_rx`` task's exec max, and
+``__flush_work <- n_tty_poll`` in the thread's kernel stack). A device gone (hung up, the
+other end of a pty closed) fails that ioctl with EIO, which closes the port as a read would.
 
 On FTDI adapters the kernel's latency timer (``/sys/bus/usb-serial/devices/ttyUSBn/
 latency_timer``, 16 ms by default) delays every read; it must be 1 ms for a 1 kHz link.
@@ -26,12 +28,14 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import fcntl
 import math
 import os
-import select
 import termios
 
 import serial
+
+_NO_BYTES = bytes(4)  # FIONREAD's int, zero: nothing to read
 
 
 class SerialPortError(OSError):
@@ -45,7 +49,6 @@ class SerialPort:
         self.reopen_interval_s = reopen_interval_s
         self._ser: serial.Serial | None = None
         self._fd = -1
-        self._poll = None  # select.poll() of the open descriptor
         self._next_try_s = -math.inf
         self.bytes_rx = 0
         self.bytes_tx = 0
@@ -81,8 +84,6 @@ class SerialPort:
                 raise SerialPortError(errno.ENODEV, f"cannot open {self.path}: {e}") from e
             return False
         self._ser, self._fd = ser, fd
-        self._poll = select.poll()
-        self._poll.register(fd, select.POLLIN)
         self.opens += 1
         return True
 
@@ -97,9 +98,11 @@ class SerialPort:
 
     def read(self, max_bytes: int = 4096) -> bytes:
         """What is available now (``b""`` if nothing, or if the device is gone)."""
-        if self._fd < 0 or not self._poll.poll(0):  # (POLLHUP/POLLERR are reported too)
+        if self._fd < 0:
             return b""
         try:
+            if fcntl.ioctl(self._fd, termios.FIONREAD, _NO_BYTES) == _NO_BYTES:
+                return b""  # (never a read that would wait for the tty's buffer work)
             data = os.read(self._fd, max_bytes)
         except BlockingIOError:
             return b""
