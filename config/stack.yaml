@@ -39,7 +39,7 @@ links:
     command_timeout_s: 0.5    # older propeller command: ramp down, stop
     imu_timeout_s: 0.5        # no IMU for this long: IMU absent
     min_rate_ratio: 0.8       # a stream below 80 % of its rate...
-    rate_fail_s: 1.0          # s, [0, 10]: ...for this long is a failure (motors cut)
+    rate_fail_s: 1.0          # s, [0, 10]: ...this long fails a motor start (up: reported)
     lockstep_timeout_s: 10.0  # SITL: no IMU for this long ends the run
     lockstep_pipelined: true  # SITL: the simulator steps while the stack computes (its
                               # default; false with firmware_sim --actuation-delay-ticks 0)

@@ -69,6 +69,7 @@ class LinkWatch:
             self.session.declare_subscriber(f"{namespace}/health/group/*", self._on_group)
         )
         self.t0: float | None = None
+        self.health_at_start: dict[str, ComponentHealth] = {}
 
     def _cb(self, topic: str):
         def on(sample) -> None:
@@ -92,6 +93,8 @@ class LinkWatch:
         if isinstance(m, ComponentHealth):
             with self.lock:
                 self.health[m.component] = m
+                if self.t0 is not None:
+                    self.health_at_start.setdefault(m.component, m)
 
     def _on_group(self, sample) -> None:
         try:
@@ -110,6 +113,7 @@ class LinkWatch:
             self.count = dict.fromkeys(self.TOPICS, 0)
             self.latency = {t: [] for t in self.TOPICS}
             self.groups = {}
+            self.health_at_start = {}  # the first report of each component in the window
 
     def close(self) -> None:
         for s in self.subs:
@@ -152,10 +156,14 @@ def verdict(watch: LinkWatch, seconds: float, rates: dict[str, float]) -> tuple[
                 rows.append(f"{name:<8} no health report  FAIL")
                 ok = False
                 continue
-            good = h.level == ComponentHealth.OK and h.errors == 0
+            # errors in the window, as the rates: joining a stream mid-frame when the daemon
+            # opens a port is one drop at start-up, not the stack falling behind
+            h0 = watch.health_at_start.get(name, h)
+            errors = h.errors - h0.errors
+            good = h.level == ComponentHealth.OK and errors == 0
             ok &= good
-            rows.append(f"{name:<8} level {h.level} errors {h.errors:<6} {h.text}  "
-                        f"{'ok' if good else 'FAIL'}")  # fmt: skip
+            rows.append(f"{name:<8} level {h.level} errors {errors:<3} ({h.errors} since start) "
+                        f"{h.text}  {'ok' if good else 'FAIL'}")  # fmt: skip
         rows.append("")
         for key, (a, b) in sorted(watch.groups.items(), key=lambda kv: -kv[1][1].rate_hz):
             periods, slips = b.periods - a.periods, b.slips - a.slips

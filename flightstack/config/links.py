@@ -27,9 +27,9 @@ class Tk3Section:
     ramp_down_s: float = param("s", 0, 30, "input ramp 1 -> 0 before stopping")
     command_timeout_s: float = param("s", 0.01, 5, "older propeller commands ramp down and stop")
     imu_timeout_s: float = param("s", 0.01, 5, "no IMU for this long: IMU absent")
-    min_rate_ratio: float = param("-", 0, 1, "a stream below this fraction of its rate fails")
+    min_rate_ratio: float = param("-", 0, 1, "a stream below this fraction of its rate...")
     rate_fail_s: float = param(
-        "s", 0, 10, "...if it stays below for this long (a stall of tens of ms is no failure)"
+        "s", 0, 10, "...for this long while the motors start (once up: reported, never cut)"
     )
     lockstep_timeout_s: float = param("s", 0.1, 120, "lockstep: no IMU for this long stops")
     lockstep_pipelined: bool = param(

@@ -8,12 +8,13 @@ Behaviour (matching the LAAS rotorcraft component):
 * command watchdog: a desired-velocity command older than ``command_timeout_s`` ramps the
   scale down to 0 over ``ramp_down_s`` and then stops the motors (``x``); so does ``stop``.
 * failures (→ ``x`` at once, phase FAILED until the next ``start``): a motor emergency flag,
-  a started motor that stops spinning, the IMU absent (no sample for ``imu_timeout_s``), or
-  an IMU or motor rate below ``min_rate_ratio`` of the requested rate for ``rate_fail_s``
-  (reported at once, acted upon only if it lasts: a host stalled for tens of milliseconds
-  drops one 0.25 s window below the ratio, and cutting the motors in the air for it is the
-  failure), while motors turn. Without motors turning, those conditions are only reported
-  (``health``).
+  a started motor that stops spinning, the IMU absent (no sample for ``imu_timeout_s``), while
+  motors turn; an IMU or motor rate below ``min_rate_ratio`` of the requested rate for
+  ``rate_fail_s`` while the motors start (on the ground). Without motors turning, those
+  conditions are only reported (``health``), and so is a low rate once the motors are up: a
+  host stalled for tens of milliseconds drops a 0.25 s window below the ratio, a loaded one
+  for seconds, and cutting the motors of a vehicle that may be in the air is the failure (the
+  mission lands it: its estimator and overrun failsafes, ``docs/mission.md``).
 
 The machine does no I/O and reads no clock: :meth:`step` takes the measured state and the time,
 and returns the frames to send and the scale to apply.
@@ -50,7 +51,7 @@ class SequencerConfig:
     command_timeout_s: float = 0.5
     imu_timeout_s: float = 0.5
     min_rate_ratio: float = 0.8
-    rate_fail_s: float = 1.0  # a rate below the ratio this long is a failure
+    rate_fail_s: float = 1.0  # a rate below the ratio this long fails a start
     imu_rate_hz: float = 1000.0  # requested rates, against which the measured ones are judged
     motor_rate_hz: float = 1000.0
 
@@ -177,7 +178,8 @@ class Tk3Sequencer:
             return "", False
         if self._low_rate_since_s is None:
             self._low_rate_since_s = s.now_s
-        return low, s.now_s - self._low_rate_since_s >= cfg.rate_fail_s
+        lasted = s.now_s - self._low_rate_since_s >= cfg.rate_fail_s
+        return low, lasted and self.phase is Phase.STARTING
 
     def _fail(self, now_s: float, why: str, out: StepOutput) -> None:
         out.frames.append(encode_stop())

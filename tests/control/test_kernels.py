@@ -289,12 +289,13 @@ def test_warm_up_forbids_compiling_in_flight(model, params):
 
 
 def _any_params():
-    from conftest import CONTROL_YAML
+    from pathlib import Path
 
     from flightstack.config.control import load_control
     from flightstack.control.params import control_params
 
-    return control_params(load_control(CONTROL_YAML))
+    # (not `from conftest import`: which conftest that names depends on the tests run before)
+    return control_params(load_control(Path(__file__).resolve().parents[2] / "config/stack.yaml"))
 
 
 # ---- the task on both paths, stale inputs included -------------------------------------------

@@ -177,17 +177,35 @@ def test_failures_stop_the_motors_at_once(kw, why) -> None:
         ({"motor_rate_hz": [1000.0, 790.0, 1000.0]}, "motor 2 rate"),
     ],
 )
-def test_a_low_rate_stops_the_motors_only_if_it_lasts(kw, why) -> None:
+def test_a_low_rate_with_the_motors_up_is_reported_never_cut(kw, why) -> None:
     seq, t = _started()  # rate_fail_s 1.0 by default
-    out = seq.step(_state(t + 1.0, [True] * 3, **kw))
-    assert why in out.health and seq.phase != Phase.FAILED and out.send_velocity
-    out = seq.step(_state(t + 1.5, [True] * 3))  # one bad window (a host stall) is over
-    assert out.health == "ok" and seq.phase != Phase.FAILED
-    out = seq.step(_state(t + 2.0, [True] * 3, **kw))  # it starts again, and lasts
-    out = seq.step(_state(t + 2.9, [True] * 3, **kw))
-    assert seq.phase != Phase.FAILED
-    out = seq.step(_state(t + 3.0, [True] * 3, **kw))
-    assert seq.phase == Phase.FAILED and why in seq.failure
+    for dt in (1.0, 1.5, 3.0, 10.0):  # however long it lasts: the vehicle may be flying
+        out = seq.step(_state(t + dt, [True] * 3, **kw))
+        assert why in out.health and seq.phase != Phase.FAILED and out.send_velocity
+    out = seq.step(_state(t + 10.5, [True] * 3))
+    assert out.health == "ok"
+
+
+@pytest.mark.parametrize(
+    ("kw", "why"),
+    [
+        ({"imu_rate_hz": 700.0}, "imu rate"),
+        ({"motor_rate_hz": [1000.0, 790.0, 1000.0]}, "motor 2 rate"),
+    ],
+)
+def test_a_low_rate_fails_a_motor_start_only_if_it_lasts(kw, why) -> None:
+    seq = Tk3Sequencer(SequencerConfig(n_motors=3, start_timeout_s=30.0))
+    seq.start(0.0)
+    seq.step(_state(0.0, [False] * 3))
+    out = seq.step(_state(0.5, [False] * 3, **kw))
+    assert why in out.health and seq.phase is Phase.STARTING
+    out = seq.step(_state(0.9, [False] * 3))  # one bad window (a host stall) is over
+    assert out.health == "ok" and seq.phase is Phase.STARTING
+    seq.step(_state(1.0, [False] * 3, **kw))  # it starts again, and lasts
+    seq.step(_state(1.9, [False] * 3, **kw))
+    assert seq.phase is Phase.STARTING
+    out = seq.step(_state(2.0, [False] * 3, **kw))
+    assert seq.phase is Phase.FAILED and why in seq.failure
     assert out.frames == [tk3.encode_stop()] and not out.send_velocity
 
 

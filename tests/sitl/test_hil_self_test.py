@@ -1,6 +1,6 @@
 """`tools/hil --self-test`: the daemon with every task of config/stack.yaml and the simulator
-in real time over pseudo-terminals; every link at >= 95 % of its rate with no errors, as
-judged from outside through the bus."""
+in real time over pseudo-terminals; every link at >= 95 % of its rate with no errors in the
+measuring window, as judged from outside through the bus."""
 
 from __future__ import annotations
 

@@ -14,6 +14,10 @@ In the same run it measures ``calib_us`` (tools/bench/_common.py: one stock-filt
 predict+update of the 15-state model), before and after the flight (the smaller is kept), so
 that figures of different hours compare as ratios (figure / calib_us).
 
+The periods missed are counted while the plant ran (the simulator stops at ``--duration``;
+the daemon then lands without a plant, which is not measured); the lateness percentiles are
+the run's since start.
+
 Targets (issue 16): slip_ratio_1khz <= 0.001, lateness_p99_us_1khz <= 300, slip_ratio_500hz <=
 0.001, no task's p99 over its budget; hot path <= 150 us per ms.
 
@@ -48,11 +52,20 @@ TARGETS = {
 }
 
 
+def _plant_end(src) -> float:
+    """The last IMU sample's publication: after it the simulator has stopped (at the
+    benchmark's ``--duration``) and what the daemon does without a plant is not measured."""
+    end = float(np.asarray(src.topic("health/executive")["t_pub_s"])[-1])
+    if src.has("imu"):
+        end = min(end, float(np.asarray(src.topic("imu")["t_pub_s"])[-1]))
+    return end
+
+
 def _windows(src) -> dict[str, tuple[float, float]]:
     """(start, end) on the stack's clock of the airborne-before-contact and contact parts."""
     m = src.topic("mission")
     t, phase = np.asarray(m["t_pub_s"]), [str(p) for p in m["phase"]]
-    end = float(np.asarray(src.topic("health/executive")["t_pub_s"])[-1])
+    end = _plant_end(src)
 
     def first(names: tuple[str, ...]) -> float | None:
         for ti, p in zip(t, phase, strict=True):
@@ -70,11 +83,12 @@ def _windows(src) -> dict[str, tuple[float, float]]:
 
 
 def _between(cols, t0: float, t1: float, name: str) -> float:
-    """Increase of a since-start counter over [t0, t1] (its last reports either side)."""
+    """Increase of a since-start counter over [t0, t1] (its last reports either side; 0
+    before the first report, so that a window from the start counts the first second)."""
     t, v = np.asarray(cols["t_pub_s"]), np.asarray(cols[name], dtype=float)
-    i0 = max(0, int(np.searchsorted(t, t0)) - 1)
+    i0 = int(np.searchsorted(t, t0)) - 1
     i1 = max(0, int(np.searchsorted(t, t1, side="right")) - 1)
-    return float(v[i1] - v[i0])
+    return float(v[i1] - (v[i0] if i0 >= 0 else 0.0))
 
 
 def hot_path_us_per_ms(src, t0: float, t1: float) -> float:
@@ -99,20 +113,29 @@ def figures(run: Path) -> dict:
     metrics = json.loads((run / "metrics.json").read_text())
     src = open_log(run / "log.ulg")
     rt = metrics["realtime"]
-    g1k, g500 = rt["groups"]["1000hz"], rt["groups"]["500hz"]
+    g1k = rt["groups"]["1000hz"]
     over = sorted(n for n, t in rt["tasks"].items() if t["over_budget"])
+    grp = src.topic("health/group/1000hz")
+    g500_log = src.topic("health/group/500hz")
+    t_all = (float(np.asarray(grp["t_pub_s"])[0]) - 1.0, _plant_end(src))  # from tick 0
+
+    def ratio(cols) -> float:
+        periods = _between(cols, *t_all, "periods")
+        return _between(cols, *t_all, "slips") / periods if periods else 0.0
+
     out = {
         "outcome": metrics["outcome"],
-        "slip_ratio_1khz": g1k["slip_ratio"],
+        # while the plant ran (the whole run's, since start, are in metrics.json)
+        "slip_ratio_1khz": ratio(grp),
+        "slip_ratio_1khz_whole_run": g1k["slip_ratio"],
         "lateness_p50_us_1khz": g1k["late_p50_us"],
         "lateness_p99_us_1khz": g1k["late_p99_us"],
         "lateness_max_us_1khz": g1k["late_max_us"],
-        "slip_ratio_500hz": g500["slip_ratio"],
+        "slip_ratio_500hz": ratio(g500_log),
         "tasks_over_budget": over,
         "gc_runs": rt.get("gc_runs"),
         "gc_max_us": rt.get("gc_max_us"),
     }
-    grp = src.topic("health/group/1000hz")
     proc = src.topic("health/process")
     for name, (t0, t1) in _windows(src).items():
         periods = _between(grp, t0, t1, "periods")
@@ -122,7 +145,6 @@ def figures(run: Path) -> dict:
         cpu = _between(proc, t0, t1, "cpu_s")
         wall = _between(proc, t0, t1, "wall_s")
         out[f"{name}_stack_cpu_us_per_ms"] = cpu / wall * 1e3 if wall > 0 else None
-    t_all = (float(np.asarray(grp["t_pub_s"])[0]), float(np.asarray(grp["t_pub_s"])[-1]))
     out["hot_path_us_per_ms"] = hot_path_us_per_ms(src, *t_all)
     cpu, wall = _between(proc, *t_all, "cpu_s"), _between(proc, *t_all, "wall_s")
     out["stack_cpu_per_s"] = cpu / wall * 1e3 if wall > 0 else None  # µs of CPU per ms
