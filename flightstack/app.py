@@ -24,6 +24,7 @@ from .core.executive import Executive, Task, TaskTiming, WiringError
 from .core.worker import Worker
 from .core.zenoh_session import open_session
 from .drivers.arm_process import ArmBusProcess
+from .drivers.serial_port import SerialPort
 from .model import build_model
 from .tasks.arm_control import ArmControlTask
 from .tasks.arm_link import ArmLinkTask, arm_config, make_arm
@@ -224,6 +225,7 @@ def build_daemon(cfg: StackConfig, lockstep: bool = False, clock: Clock | None =
         check_lockstep_tasks(cfg)
     session = open_session(cfg.bus.listen, cfg.bus.connect)
     bus = ZenohBus(session, cfg.vehicle.namespace)
+    SerialPort.ask_first = not lockstep  # lockstep reads wait for the tty's work: reproducible
     ctx = BuildContext(cfg, lockstep, bus=bus)
     try:
         tasks = build_tasks(ctx)

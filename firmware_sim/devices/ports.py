@@ -15,7 +15,6 @@ reopens the same path finds the device again.
 from __future__ import annotations
 
 import errno
-import fcntl
 import ipaddress
 import os
 import select
@@ -35,9 +34,6 @@ _BAUDS = {
 }
 
 
-_NO_BYTES = bytes(4)  # FIONREAD's int, zero
-
-
 class PortError(OSError):
     """A transport that cannot be opened or is used against the rules (e.g. not loopback)."""
 
@@ -47,7 +43,6 @@ class _FdPort:
 
     def __init__(self) -> None:
         self._fd = -1
-        self._is_tty = True  # FIONREAD before each read (sockets: False)
         self.bytes_rx = 0
         self.bytes_tx = 0
         self.tx_dropped_bytes = 0  # bytes the kernel would not take (buffer full, no reader)
@@ -60,20 +55,9 @@ class _FdPort:
         return self._fd >= 0
 
     def read(self, max_bytes: int = 4096) -> bytes:
-        """What is available now (possibly ``b""``); never blocks.
-
-        Asks first how many bytes there are (``FIONREAD``): a tty read or poll that finds no
-        input waits for the tty's pending buffer work on a kernel worker, even when
-        non-blocking (Linux ``n_tty_read``, ``n_tty_poll``), which on a busy machine took
-        milliseconds of a plant step. (A socket or a closed pty: read as before.)"""
+        """What is available now (possibly ``b""``); never blocks."""
         if self._fd < 0:
             return b""
-        if self._is_tty:
-            try:
-                if fcntl.ioctl(self._fd, termios.FIONREAD, _NO_BYTES) == _NO_BYTES:
-                    return b""
-            except OSError:
-                pass  # (no slave open: the read below says EIO)
         try:
             data = os.read(self._fd, max_bytes)
         except BlockingIOError:

@@ -18,6 +18,9 @@ work runs on a kernel worker of another CPU; on a busy machine it held the loop'
 1-6 ms (real-time SITL, the loop pinned and SCHED_FIFO: the ``fc_rx`` task's exec max, and
 ``__flush_work <- n_tty_poll`` in the thread's kernel stack). A device gone (hung up, the
 other end of a pty closed) fails that ioctl with EIO, which closes the port as a read would.
+In lockstep that wait is wanted (``SerialPort.ask_first = False``, set by the daemon): a read
+must see every byte the simulator wrote before the tick's IMU frame, or a run is not
+reproducible.
 
 On FTDI adapters the kernel's latency timer (``/sys/bus/usb-serial/devices/ttyUSBn/
 latency_timer``, 16 ms by default) delays every read; it must be 1 ms for a 1 kHz link.
@@ -43,6 +46,8 @@ class SerialPortError(OSError):
 
 
 class SerialPort:
+    ask_first = True  # FIONREAD before each read (wall clock); lockstep: False, see above
+
     def __init__(self, path: str, baud: int, reopen_interval_s: float = 0.5) -> None:
         self.path = path
         self.baud = baud
@@ -101,7 +106,7 @@ class SerialPort:
         if self._fd < 0:
             return b""
         try:
-            if fcntl.ioctl(self._fd, termios.FIONREAD, _NO_BYTES) == _NO_BYTES:
+            if self.ask_first and fcntl.ioctl(self._fd, termios.FIONREAD, _NO_BYTES) == _NO_BYTES:
                 return b""  # (never a read that would wait for the tty's buffer work)
             data = os.read(self._fd, max_bytes)
         except BlockingIOError:
