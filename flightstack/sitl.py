@@ -27,6 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -67,6 +68,23 @@ def loop_cpu(stack_path: Path, realtime: bool) -> int:
     if cpu < 0 and len(allowed) >= 2:
         cpu = allowed[-1]
     return cpu
+
+
+def plant_set_up(cpu: int, realtime: bool) -> Callable[[], None]:
+    """What the simulator's process is given before exec (all its threads inherit it): the
+    CPUs besides the loop's ``cpu`` (-1: any) and, on the wall clock, SCHED_FIFO
+    ``SIM_PRIORITY`` where the host allows: the plant stands for hardware with its own clock,
+    no thread of the daemon (its Zenoh, logger, worker, arm process) may delay a step."""
+    cpus = cpus_besides(cpu) if cpu >= 0 else None
+
+    def set_up() -> None:
+        if cpus:
+            os.sched_setaffinity(0, cpus)
+        if realtime:
+            with contextlib.suppress(OSError):  # not allowed here: it runs as it can
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(SIM_PRIORITY))
+
+    return set_up
 
 
 def write_run_config(
@@ -169,17 +187,7 @@ def _run(opts: SitlOptions, run_dir: Path, sim_log, stack_log) -> RunResult:
     if duration_s:
         sim_cmd += ["--duration", str(duration_s)]
     cpu = loop_cpu(stack_path, realtime)
-    sim_cpus = cpus_besides(cpu) if cpu >= 0 else None
-
-    def keep_off_the_loop_cpu() -> None:  # in the child, before exec: all its threads inherit
-        if sim_cpus:
-            os.sched_setaffinity(0, sim_cpus)
-        if realtime:  # the plant stands for hardware with its own clock: no thread of the
-            # daemon (its Zenoh, logger, worker, arm process) may delay a step on its CPU
-            with contextlib.suppress(OSError):  # not allowed here: it runs as it can
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(SIM_PRIORITY))
-
-    sim = subprocess.Popen(sim_cmd, stderr=sim_log, preexec_fn=keep_off_the_loop_cpu)
+    sim = subprocess.Popen(sim_cmd, stderr=sim_log, preexec_fn=plant_set_up(cpu, realtime))
     stack = None
     watch = None
     interrupted = False

@@ -18,9 +18,7 @@ It prints a table and a verdict (exit code 0 pass, 1 fail).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
-import os
 import signal
 import socket
 import subprocess
@@ -35,8 +33,7 @@ import yaml
 
 from flightstack.core.msgs import ComponentHealth, MessageFormatError, decode_any
 from flightstack.core.zenoh_session import open_session
-from flightstack.daemon.realtime import cpus_besides
-from flightstack.sitl import SIM_PRIORITY, loop_cpu
+from flightstack.sitl import loop_cpu, plant_set_up
 
 ROOT = Path(__file__).resolve().parents[1]
 MIN_RATE_RATIO = 0.95  # of the configured rate, every link (issue 16: the whole stack keeps up)
@@ -214,15 +211,7 @@ def main() -> int:
             sim_cmd += [f"--{dev}-device", path]
     # as flightstack sitl --realtime: a CPU kept for the daemon's loop, the simulator beside
     cpu = loop_cpu(Path(args.config), realtime=True)
-    sim_cpus = cpus_besides(cpu) if cpu >= 0 else None
-
-    def keep_off_the_loop_cpu() -> None:
-        if sim_cpus:
-            os.sched_setaffinity(0, sim_cpus)
-        with contextlib.suppress(OSError):  # the plant stands for hardware (see flightstack.sitl)
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(SIM_PRIORITY))
-
-    sim = subprocess.Popen(sim_cmd, preexec_fn=keep_off_the_loop_cpu)
+    sim = subprocess.Popen(sim_cmd, preexec_fn=plant_set_up(cpu, realtime=True))
     stack_proc = None
     watch = None
     try:
