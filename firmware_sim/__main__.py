@@ -52,6 +52,13 @@ def _positive(x: str) -> float:
     return v
 
 
+def _non_negative(x: str) -> float:
+    v = float(x)
+    if not v >= 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {x}")
+    return v
+
+
 def _port(x: str) -> int:
     v = int(x)
     if not 1 <= v <= 65535:
@@ -78,6 +85,14 @@ def _add_run(sub) -> None:
     r.add_argument("--ec-baud", type=int, default=EC_BAUD)
     r.add_argument("--record", type=Path, help="dump every link's bytes into this folder")
     r.add_argument("--truth-out", type=Path, help="ground truth CSV at 100 Hz")
+    r.add_argument(
+        "--coast",
+        type=_non_negative,
+        default=20.0,
+        metavar="S",
+        help="once the host closed tk3, step on (at most S simulated s, 0: not at all) until "
+        "the vehicle is at rest, so that a landing or a fall is in the truth (default 20)",
+    )
     r.add_argument(
         "--actuation-delay-ticks",
         type=int,
@@ -113,6 +128,7 @@ def _run(args) -> int:
             record_dir=args.record,
             truth_out=args.truth_out,
             actuation_delay_ticks=args.actuation_delay_ticks,
+            coast_max_s=args.coast,
         )
     )
 

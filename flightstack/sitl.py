@@ -36,6 +36,7 @@ import yaml
 from .daemon.realtime import cpus_besides
 
 SIM_READY_TIMEOUT_S = 30.0
+SIM_COAST_WAIT_S = 60.0  # wall s for the simulator's coast to rest after the daemon stopped
 SIM_PRIORITY = 40  # SCHED_FIFO of the simulator on the wall clock: below the loop's (50)
 
 
@@ -243,6 +244,11 @@ def _run(opts: SitlOptions, run_dir: Path, sim_log, stack_log) -> RunResult:
             with contextlib.suppress(subprocess.TimeoutExpired):
                 stack.wait(timeout=15)
         rc_stack = _stop(stack, "flightstack") if stack is not None else 0
+        if stack is not None and not interrupted:
+            # the daemon closed its links: the simulator steps on until the vehicle is at
+            # rest (a landing or a fall goes into the truth), then stops by itself
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                sim.wait(timeout=SIM_COAST_WAIT_S)
         rc_sim = _stop(sim, "firmware_sim")
         for p in link_dir.iterdir() if link_dir.exists() else ():
             p.unlink(missing_ok=True)

@@ -3,7 +3,9 @@
 :func:`run` builds a :class:`~.session.Session` (plant, device emulators, pseudo-terminals or
 HIL serial devices, the MoCap socket), writes the link directory's ``ready.json`` and runs the
 lockstep loop (default) or the real-time loop until the host closes its tk3 port, a signal,
-or ``--duration``. See ``firmware_sim/README.md``, "Running the simulator".
+or ``--duration``. When the host closed its port (it stopped or died) the plant steps on until
+the vehicle is at rest (``Session.coast_to_rest``): a fall is in the truth. See
+``firmware_sim/README.md``, "Running the simulator".
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import traceback
 from ..config import SimConfigError
 from ..devices.ports import PortError
 from .links_dir import LinkDirError
-from .session import RunOptions, Session
+from .session import HOST_CLOSED, RunOptions, Session
 
 __all__ = ["RunOptions", "run"]
 
@@ -65,6 +67,9 @@ def run(opts: RunOptions) -> int:
                 f"links in {ready.parent}"
             )
             loop.run()
+            if session.stop_reason == HOST_CLOSED and opts.coast_max_s > 0:
+                _err(f"host closed tk3: coasting (at most {opts.coast_max_s:g} s) to rest")
+                session.coast_to_rest()
     except Exception:
         session.stop_reason = "internal error"
         _err("internal error:")
@@ -72,5 +77,8 @@ def run(opts: RunOptions) -> int:
         rc = EXIT_INTERNAL
     finally:
         session.close()
-        print(session.summary(loop.mode, loop.summary()), file=sys.stderr, flush=True)
+        extra = loop.summary()
+        if session.coast is not None:
+            extra += f"; coast: {session.coast}"
+        print(session.summary(loop.mode, extra), file=sys.stderr, flush=True)
     return rc

@@ -16,6 +16,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from ..config import load_robot, load_scenario
 from ..devices.dynamixel_bus import DynamixelBus
 from ..devices.ec_instrument import EcInstrument, EcInstrumentConfig
@@ -33,6 +35,14 @@ DEFAULT_ROBOT = ROOT / "config" / "robot" / "othex.yaml"
 SCENARIOS = ROOT / "config" / "scenarios"
 TK3_BAUD, ARM_BAUD, EC_BAUD = 500_000, 1_000_000, 921_600
 PARENT_CHECK_S = 1.0  # how often an idle simulator looks for its parent
+# The coast after the host left (:meth:`Session.coast_to_rest`): "at rest" is every propeller
+# below REST_PROP_HZ (stopped, spinning down), the body still, for REST_HOLD_S.
+REST_PROP_HZ = 2.0
+REST_SPEED_M_S = 0.02
+REST_RATE_RAD_S = 0.05
+REST_HOLD_S = 0.5
+REST_CHECK_S = 0.01
+HOST_CLOSED = "host closed tk3"
 
 
 @dataclass(frozen=True)
@@ -52,6 +62,7 @@ class RunOptions:
     ec_baud: int = EC_BAUD
     record_dir: Path | None = None
     truth_out: Path | None = None
+    coast_max_s: float = 20.0  # host gone: step on (simulated s, at most) until at rest
     actuation_delay_ticks: int = 1  # lockstep: 1 = the plant steps k+1 while the host
     # computes tick k (its answer applies from step k+2); 0 = serial, the host's answer to
     # tick k applies from step k+1 (see firmware_sim/README.md, "Lockstep")
@@ -68,6 +79,8 @@ class Session:
     def __init__(self, opts: RunOptions) -> None:
         self.opts = opts
         self.stop_reason: str | None = None
+        self.signalled: str | None = None  # the last stop signal received
+        self.coast: str | None = None  # what the coast after the host left came to
         self._closed = False
         path = scenario_path(opts.scenario)
         robot, scenario = load_robot(opts.robot), load_scenario(path)
@@ -135,8 +148,9 @@ class Session:
     # --- start and stop -------------------------------------------------------------------
     def install_signals(self) -> None:
         def on_signal(signum, _frame):
+            self.signalled = signal.Signals(signum).name
             if self.stop_reason is None:
-                self.stop_reason = signal.Signals(signum).name
+                self.stop_reason = self.signalled
 
         signal.signal(signal.SIGTERM, on_signal)
         signal.signal(signal.SIGINT, on_signal)
@@ -203,6 +217,45 @@ class Session:
         d = self.opts.duration_s
         t = self.plant.t_s if t_s is None else t_s
         return d is not None and t >= d - 1e-9
+
+    # --- after the host -----------------------------------------------------------------------
+    def coast_to_rest(self) -> str:
+        """The host closed its tk3 port (it stopped, or died): the robot does not vanish with
+        it. Step on, sending nothing, as fast as the machine allows: the board's watchdog
+        drops the motors to the slowest speed, then stops them, and the vehicle lands or falls
+        as it would; the truth log keeps recording. Stops once the vehicle has been at rest
+        (``REST_*``) for ``REST_HOLD_S`` with every motor stopped, after ``coast_max_s``, or on
+        a signal. Returns (and keeps in :attr:`coast`) what it came to."""
+        plant = self.plant
+        t0 = plant.t_s
+        t_end = t0 + self.opts.coast_max_s
+        still_since: float | None = None
+        check_every = max(1, round(REST_CHECK_S / plant.dt_s))
+        outcome = f"not at rest after {self.opts.coast_max_s:g} s"
+        while plant.t_s < t_end - 1e-9:
+            if self.signalled is not None:
+                outcome = f"stopped by {self.signalled}"
+                break
+            self.compute_step()
+            if plant.k % check_every:
+                continue
+            if self._at_rest():
+                still_since = plant.t_s if still_since is None else still_since
+                if plant.t_s - still_since >= REST_HOLD_S - 1e-9:
+                    outcome = f"at rest after {plant.t_s - t0:.2f} s"
+                    break
+            else:
+                still_since = None
+        self.coast = outcome
+        return outcome
+
+    def _at_rest(self) -> bool:
+        tr = self.plant.truth()
+        return bool(
+            np.abs(tr.w_hz).max() < REST_PROP_HZ
+            and np.linalg.norm(tr.v_W_R) < REST_SPEED_M_S
+            and np.linalg.norm(tr.omega_R) < REST_RATE_RAD_S
+        )
 
     # --- stepping ---------------------------------------------------------------------------
     def step(self):
@@ -335,5 +388,5 @@ class Session:
     def read_tk3(self) -> bytes:
         data = self.tk3.read()
         if not data and self.tk3.hung_up and self.stop_reason is None:
-            self.stop_reason = "host closed tk3"
+            self.stop_reason = HOST_CLOSED
         return data

@@ -7,10 +7,12 @@ import csv
 import os
 import select
 import signal
+import struct
 import subprocess
 import time
 import tty
 
+import numpy as np
 import pytest
 from host import PYTHON, ROOT, W_ZERO, Host, free_udp_port, period, tk3_frame
 
@@ -120,10 +122,52 @@ def test_truth_csv_at_100_hz(start_sim, tmp_path) -> None:
     ):
         assert col in header
     t = [float(r[0]) for r in data]
-    assert len(data) in (50, 51) and t[:3] == pytest.approx([0.01, 0.02, 0.03])
+    host_rows = [r for r in data if float(r[0]) <= 0.5 + 1e-9]  # then the coast to rest
+    assert len(host_rows) == 50 and t[:3] == pytest.approx([0.01, 0.02, 0.03])
     z = float(data[-1][header.index("p_W_R_z[m]")])
     assert 0.0 < z < 1.0  # landed, motors off
     assert all(len(r) == len(header) for r in data)
+
+
+SPIN = (1, -1, 1, -1, 1, -1)
+
+
+def test_the_plant_steps_on_after_the_host_left_until_at_rest(start_sim, tmp_path) -> None:
+    """A host lifts the vehicle open-loop and closes its ports in the air: the truth goes on
+    through the board's command watchdog (slowest speed after 0.5 s, motors stopped after 1 s)
+    and the fall, to the vehicle at rest on the ground with its propellers stopped."""
+    out = tmp_path / "truth.csv"
+    sim = start_sim("--scenario", "nominal", "--truth-out", str(out))
+    host = Host(sim.ready, sim.sock)
+    host.start_streams()
+    fast = tk3_frame(b"w" + struct.pack(">6h", *(round(1e6 / (2 * s * 62.0)) for s in SPIN)))
+    n_ticks = 3300  # start at 0.1 s, spin up ~3 s, ~0.2 s above the weight
+    for n in range(n_ticks):
+        host.tick()
+        if n == 100:
+            host.tk3.send(tk3_frame(b"g"))  # start every motor
+        host.tk3.send(fast if n >= 200 else W_ZERO)
+    host.close()
+    assert sim.wait(30) == 0
+    err = sim.stderr()
+    assert "host closed tk3: coasting" in err and "coast: at rest after" in err, err
+    rows = list(csv.reader(out.open()))
+    header, data = rows[0], np.array(rows[1:], dtype=float)
+    col = {name.split("[")[0]: i for i, name in enumerate(header)}
+    t, z = data[:, col["t_s"]], data[:, col["p_W_R_z"]]
+    w = np.abs(data[:, [col[f"w_hz_{i}"] for i in range(1, 7)]])
+    t_close = n_ticks * 1e-3
+    assert z[t <= t_close].max() > z[0] + 0.05, "the vehicle never left the ground"
+    assert t[-1] > t_close + 1.5  # the truth goes on after the host
+    # the watchdog: full speed until 0.5 s of silence, the slowest speed, then stopped at 1 s
+    slow = (t > t_close + 0.8) & (t < t_close + 0.95)
+    assert w[(t > t_close) & (t < t_close + 0.45)].min() > 50.0
+    assert np.all((w[slow] > 12.0) & (w[slow] < 25.0))
+    assert w[-1].max() < 2.0
+    # it fell back (open loop it tumbles: on its side, maybe) and lies still on the ground
+    assert z[-1] < z[0] + 0.2
+    v = np.linalg.norm(data[:, [col["v_W_R_x"], col["v_W_R_y"], col["v_W_R_z"]]], axis=1)
+    assert v[t > t[-1] - 0.45].max() < 0.02
 
 
 def test_realtime_mode_runs_on_the_wall_clock(start_sim) -> None:
