@@ -440,6 +440,7 @@ gcs:
     peer_timeout_s: 10.0      # s; a ground station that sent us nothing for this long is dropped
     max_peers: 4
     max_datagrams_per_step: 64
+    allow_unsigned_lan: false # true: a LAN bind_host with no signing key (anyone there may command)
   telemetry:                  # Hz of the stack clock; 0 turns a stream off
     heartbeat_hz: 1
     sys_status_hz: 2

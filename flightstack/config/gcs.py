@@ -5,6 +5,11 @@ ground station listens, e.g. ``mavproxy.py --master=udpin:127.0.0.1:14550``) and
 peer that sent us a valid packet recently. Loopback (127.0.0.1) by default: on the robot, set
 the addresses of the network to the ground PC explicitly.
 
+**A LAN address needs a key.** Anyone who can reach the socket can command the vehicle unless
+packets are signed, so a ``link.bind_host`` that is not a loopback address (``0.0.0.0``
+included) is refused at load without ``signing.key_file``, unless ``link.allow_unsigned_lan``
+says so explicitly (as ``links.mocap.allow_lan`` does for the MoCap client).
+
 ``parameters`` maps each MAVLink parameter id (at most 16 characters, ``[A-Z0-9_]``) to the
 dotted path of a numeric config leaf (``control.position.kp_n_per_m[0]``); the path is checked
 against the loaded configuration when the link is built.
@@ -29,6 +34,22 @@ def _check_ip(key: str, host: str) -> None:
         raise ValueError(f"{key} '{host}': expected an IP address such as 127.0.0.1") from None
 
 
+def is_loopback(host: str) -> bool:
+    """True for 127.0.0.0/8 and ::1; False for any other address, the wildcards included."""
+    return ipaddress.ip_address(host).is_loopback
+
+
+def unsigned_lan_refusal(link: GcsLinkConfig, signed: bool) -> str | None:
+    """Why this link may not be bound without a key (None: it may)."""
+    if signed or link.allow_unsigned_lan or is_loopback(link.bind_host):
+        return None
+    return (
+        f"link.bind_host '{link.bind_host}' is not a loopback address and there is no signing "
+        "key: anyone on that network could command the vehicle; set gcs.signing.key_file "
+        "(docs/operations.md), or gcs.link.allow_unsigned_lan: true to accept an open link"
+    )
+
+
 @dataclass(frozen=True)
 class GcsLinkConfig:
     bind_host: str = param("-", doc="local address of the UDP socket (127.0.0.1: loopback only)")
@@ -38,6 +59,11 @@ class GcsLinkConfig:
     peer_timeout_s: float = param("s", 1, 3600, "a peer silent this long gets no more telemetry")
     max_peers: int = param("-", 1, 16, "ground stations served at once, besides the remote")
     max_datagrams_per_step: int = param("-", 1, 10000, "datagrams read per run; the rest wait")
+    allow_unsigned_lan: bool = param(
+        "-",
+        doc="true: bind_host may be a non-loopback address with no signing key (an open link, "
+        "logged as a warning); false: such an address needs signing.key_file",
+    )
 
     def __post_init__(self) -> None:
         _check_ip("bind_host", self.bind_host)
@@ -97,6 +123,9 @@ class GcsConfig:
     parameters: dict[str, str] = param("-", doc="MAVLink parameter id -> config path")
 
     def __post_init__(self) -> None:
+        why = unsigned_lan_refusal(self.link, signed=bool(self.signing.key_file))
+        if why:
+            raise ValueError(why)
         for name in self.parameters:
             if not _PARAM_ID.fullmatch(name):
                 raise ValueError(

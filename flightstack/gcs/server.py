@@ -18,7 +18,9 @@ same destinations, as autopilots do, so that every ground station stays consiste
 counted by reason (:mod:`.signing`). Outgoing packets are signed with ``signing.link_id``.
 The key changes only while disarmed: :meth:`set_key` (a new key file) raises
 :class:`KeyChangeRefused` while armed, and SETUP_SIGNING over the link is accepted only
-disarmed, signed with the current key, and never to disable signing.
+disarmed, signed with the current key, and never to disable signing. A non-loopback
+``bind_host`` with no key is refused before the socket is made (:class:`UnsignedLanRefused`),
+as the config refuses it at load, unless ``link.allow_unsigned_lan``; then it is a warning.
 
 **Parameters.** The ids of ``gcs.parameters`` (:class:`ParamTable`), sent as REAL32 (floats)
 or INT32/UINT8 (integers, booleans) with C-cast float encoding (the value itself in the float
@@ -35,6 +37,7 @@ without being executed twice.
 
 from __future__ import annotations
 
+import logging
 import socket
 import time
 from collections import deque
@@ -42,7 +45,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..config.gcs import GcsConfig
+from ..config.gcs import GcsConfig, is_loopback, unsigned_lan_refusal
 from ..core.msgs import Event
 from . import telemetry as tm
 from .commands import CommandRefused, OperatorCommand, from_command_long
@@ -53,10 +56,15 @@ from .signing import BAD_SIGNATURE, OK, UNSIGNED, SignatureVerifier, mavlink_tim
 
 Address = tuple[str, int]
 DATAGRAM_BYTES = 1400  # below a 1500-byte Ethernet MTU with IP and UDP headers
+log = logging.getLogger(__name__)
 
 
 class KeyChangeRefused(RuntimeError):
     """The signing key cannot change while the vehicle is armed."""
+
+
+class UnsignedLanRefused(ValueError):
+    """A non-loopback bind address without a signing key and without the explicit opt-in."""
 
 
 class GcsServer:
@@ -75,6 +83,7 @@ class GcsServer:
         # Set by the task: carries a command out, returns the MAV_RESULT.
         self.on_command = on_command or (lambda cmd: mv.MAV_RESULT_TEMPORARILY_REJECTED)
         self.wall = wall
+        self._check_unsigned_bind(key)  # before any socket exists
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.setblocking(False)
@@ -129,11 +138,26 @@ class GcsServer:
         return self.verifier is not None
 
     def set_key(self, key: bytes | None, armed: bool) -> None:
-        """Replace the signing key (None: no signing); refused while armed."""
+        """Replace the signing key (None: no signing); refused while armed, and None refused
+        on a non-loopback address unless ``link.allow_unsigned_lan``."""
         if armed:
             self.key_changes_refused += 1
             raise KeyChangeRefused("the signing key cannot change while armed")
+        self._check_unsigned_bind(key)
         self._set_key(key)
+
+    def _check_unsigned_bind(self, key: bytes | None) -> None:
+        link = self.cfg.link
+        if key is not None or is_loopback(link.bind_host):
+            return
+        if not link.allow_unsigned_lan:
+            raise UnsignedLanRefused(unsigned_lan_refusal(link, signed=False))
+        log.warning(
+            "ground-station link on %s:%d without signing (gcs.link.allow_unsigned_lan): "
+            "anyone on that network can command the vehicle",
+            link.bind_host,
+            link.bind_port,
+        )
 
     def _set_key(self, key: bytes | None) -> None:
         s = self.tx.signing
