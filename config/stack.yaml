@@ -420,7 +420,12 @@ logging:
   flush_period_s: 0.5         # s; a SIGKILL loses at most this much (plus the queue)
   write_bytes: 1048576        # B; write sooner when this much waits
   queue_bytes: 16777216       # B; bounded queue to the writer thread (~16 s of data at ~1 MB/s)
-  fsync: false                # true: survives a power cut, at an I/O cost every flush
+  fsync: true                 # on the disk at every flush: a power cut loses at most the last
+                              # flush_period_s (+ one fsync); the writer thread pays it, not the
+                              # loop (p50/p99 per flush: docs/operations.md)
+  min_free_mb: 500            # MB, 0..1e6; preflight refuses a start with less free (an
+                              # inspection log is ~60 MB: 8x margin)
+  fail_after_bytes: 0         # B, 0..2^40; test hook: writes fail (ENOSPC) past this size. 0: off
   bus_queue_periods: 4        # bus queue depth, in logger periods at the base rate
   rescan_period_s: 1.0        # s; new topics are looked for this often
   health_period_s: 1.0        # s; the logger's report on `health`

@@ -27,7 +27,15 @@ class LoggingConfig:
     queue_bytes: int = param(
         "B", 65536, 2**30, "bounded queue to the writer thread; when full, data are dropped"
     )
-    fsync: bool = param("-", doc="fsync at every flush (survives a power cut; costs I/O)")
+    fsync: bool = param(
+        "-", doc="fsync at every flush: a power cut loses at most one flush period (I/O cost)"
+    )
+    min_free_mb: float = param(
+        "MB", 0, 1e6, "preflight refuses a start with less free space than this for the log"
+    )
+    fail_after_bytes: int = param(
+        "B", 0, 2**40, "test hook: writes fail (ENOSPC) once the file would pass this (0: off)"
+    )
     bus_queue_periods: float = param(
         "-", 1, 1000, "bus queue depth, in logger periods of a topic at the base rate"
     )

@@ -139,7 +139,12 @@ class FlightRecorder:
         stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
         self.path, fd = create_log_file(cfg.directory, cfg.file_prefix, stamp)
         self.writer = UlogFileWriter(
-            fd, cfg.queue_bytes, cfg.flush_period_s, cfg.write_bytes, cfg.fsync
+            fd,
+            cfg.queue_bytes,
+            cfg.flush_period_s,
+            cfg.write_bytes,
+            cfg.fsync,
+            fail_after_bytes=cfg.fail_after_bytes,
         )
         self.logs: dict[str, TopicLog] = {}
         self._formats = frozenset(ALL_MESSAGES)
@@ -309,6 +314,10 @@ class FlightRecorder:
             ("logger_bus_dropped", s.bus_dropped),
             ("logger_chunks_dropped", w.chunks_dropped),
             ("logger_encode_s", round(s.encode_s, 6)),
+            ("logger_flushes", w.flushes),
+            ("logger_fsync_p50_us", round(self.writer.fsync_times.percentile(0.5) * 1e6, 1)),
+            ("logger_fsync_p99_us", round(self.writer.fsync_times.percentile(0.99) * 1e6, 1)),
+            ("logger_fsync_max_us", round(self.writer.fsync_times.percentile(1.0) * 1e6, 1)),
             ("logger_finished", 1),
         ):
             self._control.append(ulog.info(key, value))

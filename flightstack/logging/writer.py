@@ -10,12 +10,25 @@ queue holds ``queue_bytes`` it refuses the chunk, and the caller counts what was
 
 Data reach the kernel every ``flush_period_s`` (or sooner when ``write_bytes`` are waiting),
 each flush ending with a ULog sync record. A process killed with SIGKILL therefore leaves a
-file that is complete up to its last flush (the page cache survives the process; ``fsync``
-makes it survive a power cut too, at some cost).
+file that is complete up to its last flush (the page cache survives the process); with
+``fsync`` (the default) each flush is on the disk before the next begins, so a power cut
+loses at most the last ``flush_period_s`` plus one flush's ``fsync`` (figures:
+``docs/operations.md``). The duration of every flush's ``fsync`` is kept (:class:`FlushTimes`)
+and written into the log at close (``logger_fsync_p50_us``...).
+
+**A write error** (disk full, I/O error, a file-size limit) is final: the error is kept in
+:attr:`WriterStats.error`, everything submitted after it is refused and counted, and the file
+is cut back (``ftruncate``) to the end of the last flush that was written whole, so that it
+stays readable to that flush and never ends in half a record. The logger task reports it
+(``health`` FAILED, an event for the ground station); the mission acts on it
+(``mission.failsafe.log_failure``). ``fail_after_bytes`` injects such an error (ENOSPC once
+the file would grow past that size, the partial write included), for tests.
 """
 
 from __future__ import annotations
 
+import errno
+import math
 import os
 import threading
 import time
@@ -28,6 +41,7 @@ from ..core.os_thread import name_os_thread
 from . import ulog
 
 _IOV_MAX = 512  # buffers per writev call (Linux allows 1024)
+_FLUSH_TIMES = 4096  # flushes whose fsync duration is kept (34 min at 0.5 s)
 
 
 class LogFileError(OSError):
@@ -43,7 +57,29 @@ class WriterStats:
     flushes: int = 0
     write_s: float = 0.0  # wall time in writev/fsync (the writer thread's cost)
     queue_peak_bytes: int = 0
-    error: str = ""
+    error: str = ""  # the first write error ("" while writing works); final
+    error_errno: int = 0
+    good_bytes: int = 0  # file size at the end of the last whole flush
+    free_bytes: int = -1  # free space of the file system after the last flush (-1: unknown)
+
+
+class FlushTimes:
+    """Duration of each flush's ``fsync`` (s) in a preallocated ring, and its percentiles."""
+
+    def __init__(self, size: int = _FLUSH_TIMES):
+        self._s = [0.0] * size
+        self.n = 0
+
+    def add(self, dt_s: float) -> None:
+        self._s[self.n % len(self._s)] = dt_s
+        self.n += 1
+
+    def percentile(self, q: float) -> float:
+        """The ``q`` (0..1) quantile of the kept durations, s (nearest rank; 0 when none)."""
+        kept = sorted(self._s[: min(self.n, len(self._s))])
+        if not kept:
+            return 0.0
+        return kept[min(len(kept) - 1, max(0, math.ceil(q * len(kept)) - 1))]
 
 
 def create_log_file(directory: str | Path, prefix: str, stamp: str) -> tuple[Path, int]:
@@ -76,13 +112,16 @@ class UlogFileWriter:
         write_bytes: int,
         fsync: bool,
         writev: Callable[[int, list[bytes]], int] = os.writev,
+        fail_after_bytes: int = 0,
     ):
+        """``fail_after_bytes`` > 0: a test hook, writes fail with ENOSPC past that size."""
         self._fd = fd
         self.queue_bytes = queue_bytes
         self.flush_period_s = flush_period_s
         self.write_bytes = write_bytes
         self.fsync = fsync
-        self._writev = writev
+        self._writev = writev if fail_after_bytes <= 0 else _FullAfter(writev, fail_after_bytes)
+        self.fsync_times = FlushTimes()
         self._chunks: deque[bytes] = deque()
         self._queued = 0
         self._cond = threading.Condition()
@@ -167,6 +206,7 @@ class UlogFileWriter:
 
     def _write_all(self, chunks: list[bytes]) -> None:
         t0 = time.perf_counter()
+        st = self.stats
         try:
             for i in range(0, len(chunks), _IOV_MAX):
                 part = chunks[i : i + _IOV_MAX]
@@ -175,10 +215,56 @@ class UlogFileWriter:
                 if n != total:  # short write (full disk, signal): finish it byte-exact
                     rest = b"".join(part)[n:]
                     while rest:
-                        rest = rest[os.write(self._fd, rest) :]
-                self.stats.bytes_written += total
+                        rest = rest[self._writev(self._fd, [rest]) :]
+                st.bytes_written += total
+            if self.fsync:
+                t1 = time.perf_counter()
+                os.fsync(self._fd)
+                self.fsync_times.add(time.perf_counter() - t1)
+            st.good_bytes = st.bytes_written
+        except OSError as e:
+            self._fail(e)
+        else:
+            st.free_bytes = _free_bytes(self._fd)
+        st.write_s += time.perf_counter() - t0
+
+    def _fail(self, e: OSError) -> None:
+        """Keep the first error; cut the file back to its last whole flush."""
+        st = self.stats
+        st.error_errno = e.errno or 0
+        st.error = f"{e.strerror or e}"
+        try:  # (a full disk still truncates: it frees blocks)
+            os.ftruncate(self._fd, st.good_bytes)
             if self.fsync:
                 os.fsync(self._fd)
-        except OSError as e:
-            self.stats.error = f"{e.strerror or e}"
-        self.stats.write_s += time.perf_counter() - t0
+        except OSError:
+            pass  # the reader then stops at the first bad record: nothing more to do
+
+
+def _free_bytes(fd: int) -> int:
+    try:
+        v = os.fstatvfs(fd)
+    except OSError:
+        return -1
+    return v.f_bavail * v.f_frsize
+
+
+class _FullAfter:
+    """A ``writev`` on a file that cannot grow past ``limit`` bytes: it writes what fits (a
+    short count), then raises ENOSPC, as a full disk does (the test hook of the writer)."""
+
+    def __init__(self, writev: Callable[[int, list[bytes]], int], limit: int):
+        self._writev = writev
+        self.limit = limit
+        self.size = 0
+
+    def __call__(self, fd: int, parts: list[bytes]) -> int:
+        room = self.limit - self.size
+        if room <= 0:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        total = sum(len(p) for p in parts)
+        if total > room:
+            parts = [b"".join(parts)[:room]]
+        n = self._writev(fd, parts)
+        self.size += n
+        return n

@@ -4,9 +4,16 @@ Interface. The logger *observes* the bus rather than declaring inputs: it record
 that exists, including the executive's own ``health/executive``, ``health/task/*`` and
 ``health/topic/*`` (the timing counters) and topics created after start, and it requires none
 of them. It therefore reads the bus it is given at construction (``ctx.bus``), and declares
-only its outputs: ``health`` (component ``logger``: level, logged rate, drops, file size) and
+only its outputs: ``health`` (component ``logger``: level, logged rate, drops, file size),
 ``health/process`` (the process's CPU time, wall time and memory, every ``health_period_s``,
-so that CPU per simulated second can be computed from the log).
+so that CPU per simulated second can be computed from the log) and ``events``.
+
+**Health.** FAILED with flag ``WRITE_ERROR`` once a write failed (the log is dead from then
+on: :mod:`flightstack.logging.writer`), reported at the first run that sees it, not at the
+next period, with an ERROR event ("flight log write failed: ...", a STATUSTEXT on the ground
+station); DEGRADED with ``LOW_SPACE`` while the log's file system has less than
+``logging.min_free_mb`` free, or with the drop flags. The mission's preflight refuses a start
+on either, and in flight applies ``mission.failsafe.log_failure``.
 
 Each run takes the new messages (from one bus queue per topic, decimated to the topic's rate,
 see :mod:`flightstack.logging.recorder`), encodes them as ULog records and hands one chunk to the
@@ -27,17 +34,17 @@ import time
 from ..config.logging import LoggingConfig
 from ..core.bus import Bus
 from ..core.executive import Task, TaskBus, TaskTiming
-from ..core.msgs import ComponentHealth, ProcessStats
+from ..core.msgs import ComponentHealth, Event, ProcessStats
 from ..gcs.params import ParameterStore
 from ..logging.recorder import FlightRecorder, config_text
 
-WRITER_DROPS, BUS_DROPS, WRITE_ERROR = 1, 2, 4
+WRITER_DROPS, BUS_DROPS, WRITE_ERROR, LOW_SPACE = 1, 2, 4, 8
 
 
 class LoggerTask(Task):
     name = "logger"
     inputs = ()  # observes every topic of ``bus`` (see the module docstring)
-    outputs = ("health", "health/process")
+    outputs = ("health", "health/process", "events")
     shutdown_last = True  # after the others: the log holds what they publish as they stop
 
     def __init__(
@@ -48,9 +55,12 @@ class LoggerTask(Task):
         close_timeout_s: float,
         params: ParameterStore | None = None,
         name: str | None = None,
+        min_free_bytes: float = 0.0,
     ):
         super().__init__(timing, name)
         self.recorder = recorder
+        self.min_free_bytes = min_free_bytes
+        self._error_said = False
         self.health_period_s = health_period_s
         self.close_timeout_s = close_timeout_s
         self._t_last = 0.0
@@ -63,11 +73,20 @@ class LoggerTask(Task):
     def setup(self, bus: TaskBus) -> None:
         self.pub_health = bus.publisher("health", ComponentHealth)
         self.pub_process = bus.publisher("health/process", ProcessStats)
+        self.pub_event = bus.publisher("events", Event)
         self.recorder.rescan()
 
     def step(self, t_s: float) -> None:
         self._t_last = t_s
         self.recorder.step(t_s)
+        error = self.recorder.writer.stats.error
+        if error and not self._error_said:  # at once: the mission acts on it
+            self._error_said = True
+            self.pub_event.publish(
+                Event(t_s, t_s, severity=Event.ERROR, source=self.name,
+                      text=f"flight log write failed: {error}"[:96])
+            )  # fmt: skip
+            self._report(t_s)
         if t_s >= self._next_health:
             self._next_health = t_s + self.health_period_s
             self._report(t_s)
@@ -77,10 +96,12 @@ class LoggerTask(Task):
         s, w = self.recorder.stats, self.recorder.writer.stats
         logged0, dropped0, bus0, t0 = self._last_report
         span = t_s - t0
+        low = 0 <= w.free_bytes < self.min_free_bytes
         flags = (
             (WRITER_DROPS if s.messages_dropped > dropped0 else 0)
             | (BUS_DROPS if s.bus_dropped > bus0 else 0)
             | (WRITE_ERROR if w.error else 0)
+            | (LOW_SPACE if low else 0)
         )
         level = (
             ComponentHealth.FAILED
@@ -88,7 +109,9 @@ class LoggerTask(Task):
             else (ComponentHealth.DEGRADED if flags else ComponentHealth.OK)
         )
         text = w.error or (
-            f"{w.bytes_written / 1e6:.1f} MB, {len(self.recorder.logs)} topics, "
+            f"{w.free_bytes / 1e6:.0f} MB free < {self.min_free_bytes / 1e6:.0f} MB"
+            if low
+            else f"{w.bytes_written / 1e6:.1f} MB, {len(self.recorder.logs)} topics, "
             f"{s.messages_dropped + s.bus_dropped} dropped"
         )
         self.pub_health.publish(
@@ -176,4 +199,11 @@ def make_logger_task(ctx, timing: TaskTiming) -> LoggerTask:
             ctx.bus, cfg, ctx.cfg, timing.rate_hz, params, "sim" if ctx.lockstep else "wall"
         ),
     )
-    return LoggerTask(timing, recorder, cfg.health_period_s, cfg.close_timeout_s, params)
+    return LoggerTask(
+        timing,
+        recorder,
+        cfg.health_period_s,
+        cfg.close_timeout_s,
+        params,
+        min_free_bytes=cfg.min_free_mb * 1e6,
+    )
