@@ -401,6 +401,9 @@ logging:
   # Topics with several publishers (health, events) must take every message.
   default_rate_hz: 100
   topics:
+    log_failure: land         # land | continue: a flight-log write failure in flight is a
+                              # failsafe (retreat, land): an inspection nobody can review is
+                              # not worth flying on; continue only warns (the ground station)
     imu: 1000                 # every IMU sample (the raw input: a log can be replayed)
     motors/state: 1000        # every message (the tk3 M stream is 100 Hz)
     motors/cmd: 250

@@ -9,6 +9,7 @@ checks, the contact supervision and the failsafes' thresholds (``flightstack/mis
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 from ..core.validate import param, positive
 
@@ -53,6 +54,9 @@ class FailsafeConfig:
         "-", 0.0, 1.0, "executive ticks late (slips) above this fraction ...", lo_open=True
     )
     overrun_sustained_s: float = positive("s", 600.0, "... for this long: failsafe")
+    log_failure: Literal["land", "continue"] = param(
+        "-", doc="a flight-log write failure in flight: land (failsafe) or continue (warning)"
+    )
     retreat_m: float = positive(
         "m", 1.0, "failsafe: the probe backs off the surface this far first"
     )

@@ -15,7 +15,8 @@ normal, push again, resume the scan ``resume_back_s`` before the loss), at most
 ``contact.reapproaches`` times, then an abort.
 
 **Failsafes.** Any active fault (the monitor's, :mod:`.monitor`), an operator abort or land,
-or a contact failure, in the air: *retreat* (the probe off the surface along the normal,
+the daemon's stop (SIGTERM: :mod:`flightstack.daemon.safe_stop`), or a contact failure, in
+the air: *retreat* (the probe off the surface along the normal,
 hold, back off from the pipe with the arm folded: :mod:`.maneuvers`) then *safe landing*,
 ending in ``aborted`` with the reason. During the motor start: the motors stop; during the
 climb: the sequence lands; before the start: ``aborted`` at once. A failure of the flight
@@ -137,6 +138,7 @@ class MissionInputs:
     faults: tuple[str, ...]  # failsafe conditions active now (the monitor's)
     ec_contact: bool  # the EC says contact
     operator: tuple[Operator, ...] = ()
+    stop: str = ""  # the daemon is asked to stop (SIGTERM): the abort's reason; "" none
 
 
 @dataclass
@@ -178,6 +180,8 @@ class MissionMachine:
             return out
         for op in i.operator:
             self._on_operator(op, i, out)
+        if i.stop:
+            self._failsafe(i, i.stop, out)
         if self.phase in FINAL:
             return out
         {

@@ -5,7 +5,11 @@ sliding window (preflight: every link at ``min_rate_ratio`` of its rate or more)
 :class:`FaultMonitor` turns ages and flags into the failsafe conditions, each with its own
 persistence (a condition must hold for its time before it is a fault): MoCap lost,
 estimator unhealthy, tk3 link lost, arm fault, EC instrument lost, battery low, sustained
-executive overruns. Once raised, a fault stays raised (the failsafe does not undo itself).
+executive overruns, and "log write failed" when ``log_failure`` is ``land``. Once raised, a
+fault stays raised (the failsafe does not undo itself).
+
+:func:`log_failures` is the preflight's view of the flight log (the logger's ``health``
+report): a start is refused while the log cannot be written or its disk is nearly full.
 """
 
 from __future__ import annotations
@@ -63,6 +67,37 @@ class Measured:
     ec_age_s: float
     battery_v: float  # 0: unknown
     overrun_ratio: float  # of the executive's ticks over the last report period
+    log_failed: bool = False  # the flight log's writer has failed (final)
+
+
+@dataclass(frozen=True)
+class LogReport:
+    """The logger's last ``health`` report, as the mission sees it."""
+
+    level: int  # ComponentHealth level: 0 ok, 1 degraded, 2 failed
+    flags: int  # tasks.logger: WRITE_ERROR 4, LOW_SPACE 8
+    text: str
+
+
+LOG_WRITE_ERROR, LOG_LOW_SPACE = 4, 8  # flags of tasks.logger (this layer does not import it)
+FAILED = 2
+
+
+def log_failed(report: LogReport | None) -> bool:
+    return report is not None and (report.level >= FAILED or bool(report.flags & LOG_WRITE_ERROR))
+
+
+def log_failures(report: LogReport | None, expected: bool) -> list[str]:
+    """Preflight: why the flight log cannot be trusted now (empty: it can)."""
+    if not expected:
+        return []
+    if report is None:
+        return ["flight log: no report from the logger yet"]
+    if log_failed(report):
+        return [f"flight log cannot be written: {report.text}"]
+    if report.flags & LOG_LOW_SPACE:
+        return [f"flight log: disk nearly full ({report.text})"]
+    return []
 
 
 class FaultMonitor:
@@ -86,6 +121,8 @@ class FaultMonitor:
         self._persist(m.t_s, "battery low", low, c.battery_low_s)
         overruns = m.overrun_ratio > c.overrun_ratio_max
         self._persist(m.t_s, "executive overruns", overruns, c.overrun_sustained_s)
+        # the log is dead for the rest of the flight (writer.py): no persistence to wait for
+        self._raise_if("log write failed", m.log_failed and c.log_failure == "land")
         return tuple(self.active)
 
     def _persist(self, t_s: float, name: str, cond: bool, hold_s: float) -> None:

@@ -2,10 +2,12 @@
 
 Binds :mod:`flightstack.mission` to the bus. It reads ``state``, ``ref`` (the segment
 being played), ``ec/features`` (contact), ``arm/state``, ``imu``, ``mocap/othex``, ``ec/raw``
-and ``battery`` (ages and link rates), observes ``health/executive`` (overruns) and the
-operator's ``mission/cmd`` on the daemon's bus (published by the ground-station task when
-there is one, so they are not declared inputs), and publishes ``mission`` (phase, active
-failsafe) and ``events``.
+and ``battery`` (ages and link rates), observes ``health/executive`` (overruns), the
+logger's reports on ``health`` (the flight log: preflight refuses a start while it cannot be
+written, and a write failure in flight is the failsafe "log write failed" or, with
+``mission.failsafe.log_failure: continue``, a warning) and the operator's ``mission/cmd`` on
+the daemon's bus (published by the ground-station task when there is one, so they are not
+declared inputs), and publishes ``mission`` (phase, active failsafe) and ``events``.
 
 It acts through the flight task, like the flight task acts through the player:
 ``FlightTask.command`` (take-off, land, stop) and ``FlightTask.fly`` (the transfer, the plan,
@@ -37,6 +39,7 @@ from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import (
     ArmState,
     Battery,
+    ComponentHealth,
     EcFeatures,
     EcRaw,
     Event,
@@ -60,7 +63,15 @@ from ..mission.machine import (
     Operator,
 )
 from ..mission.maneuvers import Generators, reapproach, retreat, transfer
-from ..mission.monitor import FaultMonitor, LinkRates, Measured, rate_failures
+from ..mission.monitor import (
+    FaultMonitor,
+    LinkRates,
+    LogReport,
+    Measured,
+    log_failed,
+    log_failures,
+    rate_failures,
+)
 from ..planning.pipe import Pipe
 from ..reference.check import check_trajectory
 from ..reference.generators import MotionLimits
@@ -121,8 +132,13 @@ class MissionTask(Task):
         worker: Worker | None = None,
         lockstep: bool = True,
         name: str | None = None,
+        log_expected: bool = False,
     ):
+        """``log_expected``: the daemon runs a logger, whose reports the preflight requires."""
         super().__init__(timing, name)
+        self.log_expected = log_expected
+        self._log: LogReport | None = None  # the logger's last report
+        self._log_warned = False
         self.worker = worker if worker is not None else Worker("mission")
         self.lockstep = lockstep
         self._job: tuple[Maneuver, Job] | None = None  # a maneuver being made
@@ -162,6 +178,7 @@ class MissionTask(Task):
         self._exec_last: tuple[int, int] | None = None
         self._imu_last: tuple[int, int] | None = None  # (seq, messages published)
         self._requests: list[Operator] = []
+        self._stop = ""  # abort() asked, with this reason
         self._announced = False
         self._overrun_ratio = 0.0
 
@@ -177,6 +194,7 @@ class MissionTask(Task):
             "battery": bus.latest("battery", Battery),
         }
         self.sub_exec = self.bus.latest("health/executive", ExecutiveStats)
+        self.q_health = self.bus.queue("health", 64, ComponentHealth)
         self.q_cmd = self.bus.queue("mission/cmd", 8, MissionCommand)
         self.pub_status = bus.publisher("mission", MissionStatus)
         self.pub_event = bus.publisher("events", Event)
@@ -193,8 +211,9 @@ class MissionTask(Task):
         return self.machine.phase not in (MissionPhase.WAITING, MissionPhase.PREFLIGHT, *FINAL)
 
     def abort(self, why: str) -> None:
-        """Abort as the operator would (the daemon's safe stop); acted on at the next run."""
-        self._requests.append(Operator.ABORT)
+        """Abort as the operator would, ``why`` the reason (the daemon's safe stop: "stop
+        requested"); acted on at the next run."""
+        self._stop = why
 
     def step(self, t_s: float) -> None:
         m = self.machine
@@ -204,8 +223,13 @@ class MissionTask(Task):
         measured = self._measure(t_s)
         # Failsafes watch the flight, from the take-off command on (before it, the preflight
         # checks judge the same quantities and the vehicle is on the ground).
-        watching = m.phase not in (MissionPhase.WAITING, MissionPhase.PREFLIGHT)
+        watching = m.phase not in (MissionPhase.WAITING, MissionPhase.PREFLIGHT, *FINAL)
         faults = self.monitor.update(measured) if watching else ()
+        if watching and measured.log_failed and not self._log_warned:
+            self._log_warned = True
+            if self.cfg.failsafe.log_failure == "continue":
+                text = "flight log lost: flying on (log_failure: continue)"
+                self._event(t_s, Event.WARNING, text)
         ec = self.sub["ec"].get()
         ec_contact = bool(ec is not None and t_s - ec.t_sample_s <= self.stale_s and ec.contact)
         self._take_maneuver(t_s)
@@ -228,8 +252,10 @@ class MissionTask(Task):
                 faults=faults,
                 ec_contact=ec_contact,
                 operator=ops,
+                stop=self._stop,
             )
         )
+        self._stop = ""
         if out.maneuver is not None:
             self._fly(t_s, out.maneuver, out.resume_at_s, out.descend, out.fold_arm)
         if out.flight is not None:
@@ -302,6 +328,9 @@ class MissionTask(Task):
             self._exec_last = (ex.ticks, ex.slips)
         counts = self._counts()
         self.rates.update(t_s, counts)
+        for h in self.q_health.drain():
+            if h.component == "logger":
+                self._log = LogReport(h.level, h.flags, h.text)
         return Measured(
             t_s=t_s,
             mocap_age_s=t_s - self._mocap_t,
@@ -312,6 +341,7 @@ class MissionTask(Task):
             ec_age_s=t_s - raw.t_sample_s if raw is not None else INF,
             battery_v=bat.voltage_v if bat is not None else 0.0,
             overrun_ratio=self._overrun_ratio,
+            log_failed=log_failed(self._log),
         )
 
     def _imu_gap_s(self, t_s: float, imu: Imu | None, published: int) -> float:
@@ -343,6 +373,7 @@ class MissionTask(Task):
                 )
         if not self.calibration_loaded:
             fails.append("no EC calibration")
+        fails += log_failures(self._log, self.log_expected)
         bat = self.sub["battery"].get()
         if bat is not None and 0.0 < bat.voltage_v < self.cfg.failsafe.battery_low_v:
             fails.append(f"battery {bat.voltage_v:.1f} V low")
@@ -525,4 +556,5 @@ def make_mission_task(ctx, timing: TaskTiming) -> MissionTask:
         touchdown_depth_m=float(ref.touchdown_depth_m),
         worker=ctx.worker(),
         lockstep=ctx.lockstep,
+        log_expected="logger" in ctx.cfg.tasks,
     )

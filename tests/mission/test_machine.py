@@ -196,7 +196,9 @@ def test_no_contact_after_a_reapproach_aborts():
     assert out.maneuver is Maneuver.RETREAT and m.abort_reason == "no contact"
 
 
-@pytest.mark.parametrize("fault", ["mocap lost", "EC instrument lost", "battery low"])
+@pytest.mark.parametrize(
+    "fault", ["mocap lost", "EC instrument lost", "battery low", "log write failed"]
+)
 def test_a_fault_in_the_air_retreats_and_lands(fault):
     m = in_scan()
     out = m.step(scan(30.0, faults=(fault,)))
@@ -264,3 +266,12 @@ def test_a_final_mission_does_nothing_more():
     m.step(inputs(0.5, operator=(Operator.ABORT,)))
     out = m.step(inputs(1.0, operator=(Operator.START,), faults=("mocap lost",)))
     assert out.flight is None and out.maneuver is None and m.phase is MissionPhase.ABORTED
+
+
+def test_the_daemons_stop_aborts_with_its_reason():
+    m = in_scan()
+    out = m.step(scan(30.0, stop="stop requested"))
+    assert out.maneuver is Maneuver.RETREAT and m.abort_reason == "stop requested"
+    m.step(inputs(35.0, Phase.HOVER, played=True))
+    m.step(inputs(45.0, Phase.IDLE))
+    assert m.phase is MissionPhase.ABORTED and m.outcome == "stop requested"

@@ -5,17 +5,35 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
+import yaml
 
 from flightstack.config.mission_run import FailsafeConfig
-from flightstack.mission.monitor import FaultMonitor, LinkRates, Measured, rate_failures
+from flightstack.config.stack import load_stack
+from flightstack.core.msgs import ComponentHealth
+from flightstack.core.validate import ConfigError
+from flightstack.mission.monitor import (
+    LOG_LOW_SPACE,
+    LOG_WRITE_ERROR,
+    FaultMonitor,
+    LinkRates,
+    LogReport,
+    Measured,
+    log_failed,
+    log_failures,
+    rate_failures,
+)
+from flightstack.tasks import logger as logger_task
+
+ROOT = Path(__file__).resolve().parents[2]
 
 CFG = FailsafeConfig(
     mocap_lost_s=0.3, estimator_unhealthy_s=0.1, tk3_lost_s=0.05, arm_lost_s=0.3,
     ec_lost_s=0.3, battery_low_v=14.0, battery_low_s=2.0, overrun_ratio_max=0.2,
     overrun_sustained_s=2.0, retreat_m=0.1, retreat_hold_s=2.0, backoff_m=0.3,
-    near_surface_m=0.15,
+    near_surface_m=0.15, log_failure="land",
 )  # fmt: skip
 
 
@@ -87,3 +105,41 @@ def test_an_unknown_battery_voltage_is_not_low_and_faults_keep_their_order():
     assert m.update(ok(0.0, battery_v=0.0)) == ()
     m.update(ok(1.0, ec_age_s=1.0))
     assert m.update(ok(1.1, mocap_age_s=1.0, ec_age_s=1.0)) == ("EC instrument lost", "mocap lost")
+
+
+# ---- the flight log ---------------------------------------------------------------------------
+
+
+def test_a_log_write_failure_lands_or_is_flown_through_as_configured():
+    land = FaultMonitor(CFG)
+    assert land.update(ok(10.0)) == ()
+    # the writer's error is final: the fault is raised at the first cycle, no persistence
+    assert land.update(ok(10.02, log_failed=True)) == ("log write failed",)
+    assert land.update(ok(10.04)) == ("log write failed",)  # and stays raised
+    flown = FaultMonitor(replace(CFG, log_failure="continue"))
+    assert flown.update(ok(10.02, log_failed=True)) == ()
+
+
+def test_preflight_refuses_a_log_that_cannot_be_written_or_a_full_disk():
+    failed = LogReport(ComponentHealth.FAILED, LOG_WRITE_ERROR, "No space left on device")
+    low = LogReport(ComponentHealth.DEGRADED, LOG_LOW_SPACE, "120 MB free < 500 MB")
+    drops = LogReport(ComponentHealth.DEGRADED, 1, "3.1 MB, 40 topics, 12 dropped")
+    assert log_failures(None, expected=True) == ["flight log: no report from the logger yet"]
+    assert log_failures(failed, True) == ["flight log cannot be written: No space left on device"]
+    assert log_failures(low, True) == ["flight log: disk nearly full (120 MB free < 500 MB)"]
+    assert log_failures(drops, True) == []  # dropped data are counted, not a refusal
+    assert log_failures(None, expected=False) == []  # a daemon without a logger
+    assert log_failed(failed) and not log_failed(low) and not log_failed(None)
+
+
+def test_the_log_flags_are_the_loggers():
+    assert (LOG_WRITE_ERROR, LOG_LOW_SPACE) == (logger_task.WRITE_ERROR, logger_task.LOW_SPACE)
+
+
+def test_log_failure_policy_is_validated_at_load(tmp_path):
+    data = yaml.safe_load((ROOT / "config/stack.yaml").read_text())
+    data["mission"]["failsafe"]["log_failure"] = "hover"
+    path = tmp_path / "stack.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match=r"mission\.failsafe\.log_failure"):
+        load_stack(path)
