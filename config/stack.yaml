@@ -40,6 +40,16 @@ links:
     imu_timeout_s: 0.5        # no IMU for this long: IMU absent
     min_rate_ratio: 0.8       # a stream below 80 % of its rate...
     rate_fail_s: 1.0          # s, [0, 10]: ...this long fails a motor start (up: reported)
+    # tk3 has no checksum: values that pass the framer are judged (drivers/tk3_judge.py)
+    gyro_step_rad_s: 2.0      # rad/s per IMU period, [0.1, 100]: 2000 rad/s^2 is no airframe
+    acc_step_m_s2: 15.0       # m/s^2 per IMU period, [1, 100]: above the touchdown's 14.8
+    gyro_floor_rad_s: 0.05    # rad/s, [0.001, 100]: IMU gate between the floor and the step,
+    acc_floor_m_s2: 1.5       # m/s^2, [0.01, 100]: at gate_factor x the mean accepted jump
+    gate_factor: 8.0          # [2, 100]: a noise sample never reaches it
+    gate_window: 200          # samples, [1, 1e5]: 0.2 s at 1 kHz
+    speed_step_hz: 30.0       # rev/s per M period, [1, 200]: SITL's largest 15.8 per 10 ms
+    status_confirm: 3         # frames, [1, 100]: one flipped status bit never stops a motor
+    believe_after: 3          # samples, [1, 1000]: a jump that stays (and agrees) is real
     lockstep_timeout_s: 10.0  # SITL: no IMU for this long ends the run
     lockstep_pipelined: true  # SITL: the simulator steps while the stack computes (its
                               # default; false with firmware_sim --actuation-delay-ticks 0)

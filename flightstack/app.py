@@ -97,7 +97,7 @@ class BuildContext:
 
     def fc(self) -> FcLink:
         def make() -> FcLink:
-            fc = FcLink(self.cfg.links.tk3, self.lockstep)
+            fc = FcLink(self.cfg.links.tk3, self.lockstep, self.model().w_max_hz)
             fc.open(0.0)
             return fc
 

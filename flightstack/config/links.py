@@ -31,6 +31,15 @@ class Tk3Section:
     rate_fail_s: float = param(
         "s", 0, 10, "...for this long while the motors start (once up: reported, never cut)"
     )
+    gyro_step_rad_s: float = param("rad/s", 0.1, 100, "larger IMU-to-IMU gyro jump: dropped")
+    acc_step_m_s2: float = param("m/s^2", 1, 100, "larger IMU-to-IMU accel jump: dropped")
+    gyro_floor_rad_s: float = param("rad/s", 0.001, 100, "the gyro gate is never tighter")
+    acc_floor_m_s2: float = param("m/s^2", 0.01, 100, "the accel gate is never tighter")
+    gate_factor: float = param("-", 2, 100, "IMU gate = this x the mean accepted jump")
+    gate_window: int = param("samples", 1, 100000, "the mean's (exponential) window")
+    speed_step_hz: float = param("rev/s", 1, 200, "larger motor-to-motor speed jump: dropped")
+    status_confirm: int = param("frames", 1, 100, "a new motor status is believed after this")
+    believe_after: int = param("samples", 1, 1000, "this many implausible in a row: believed")
     lockstep_timeout_s: float = param("s", 0.1, 120, "lockstep: no IMU for this long stops")
     lockstep_pipelined: bool = param(
         "-",

@@ -7,7 +7,9 @@
     hover --fly(trajectory)--> maneuver --played--> hover
     maneuver --fly(trajectory)--> maneuver (the new one replaces the one playing)
     landing --descent played, vehicle still--> motor_stop --no motor spins--> idle
-    any phase with motors turning --motor emergency / a motor stops--> failed
+    motor_start, motor_stop (on the ground) --motor emergency / a motor stops--> failed
+    in the air, a motor emergency / a motor that stops is reported (``motor_fault``), not
+    acted upon: cutting the others would drop the vehicle; the mission lands it
 
 No bus, no clock, no I/O: :meth:`FlightSequence.step` takes what the task measured
 (:class:`FlightInputs`) and returns what to do (:class:`FlightOutput`): a motor request for the
@@ -131,6 +133,7 @@ class FlightSequence:
         self.phase = Phase.IDLE
         self.since_s = 0.0  # entry time of the current phase
         self.failure = ""
+        self.motor_fault = ""  # a motor lost in the air (reported; the mission decides)
         self.ground: Waypoint | None = None  # the pose measured on the ground at the start
         self.tip_offset_W = np.zeros(3)
         self._auto_done = False  # the automatic sequence runs once
@@ -220,6 +223,7 @@ class FlightSequence:
         if not (i.ready and i.motors_fresh and i.n_spinning == 0):
             out.events.append((WARNING, "take-off refused: estimate or motors not ready"))
             return
+        self.motor_fault = ""
         self.ground = Waypoint(i.p_W_R.copy(), i.q_W_R.copy(), i.q_arm.copy())
         self.tip_offset_W = i.tip_offset_W.copy()
         self.traj.tip.calibrate(quat_to_rot(i.q_W_R), i.q_arm, self.tip_offset_W)
@@ -330,7 +334,11 @@ class FlightSequence:
     def _motor_failure(self, i: FlightInputs, out: FlightOutput) -> bool:
         """A motor emergency, or a motor that stopped while the sequence needs all six. A stale
         ``motors/state`` is no evidence either way (the tk3 link's own watchdog judges the
-        stream): in the air, cutting the motors for a telemetry gap would be the failure."""
+        stream): in the air, cutting the motors for a telemetry gap would be the failure.
+        On the ground (motor start, motor stop) the motors are cut; in the air the fault is
+        reported in :attr:`motor_fault` (once, as an error event) and the sequence flies on:
+        the board has cut that motor itself, the others keep the vehicle up while the
+        mission brings it down."""
         if self.phase not in MOTORS_ON or not i.motors_fresh:
             return False
         spinning_needed = self.phase in AIRBORNE or (
@@ -341,6 +349,11 @@ class FlightSequence:
         elif spinning_needed and i.n_spinning < N_MOTORS:
             why = f"only {i.n_spinning} motors spinning"
         else:
+            return False
+        if self.phase in AIRBORNE:
+            if not self.motor_fault:
+                self.motor_fault = why
+                out.events.append((ERROR, f"{why} in {self.phase.value}: flying on"))
             return False
         self._fail(i.t_s, why, Motor.EMERGENCY_STOP, out)
         return True

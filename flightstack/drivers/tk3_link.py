@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from flightstack.drivers import tk3
 from flightstack.drivers.passive_clock import PassiveClock, RateMeter
 from flightstack.drivers.serial_port import SerialPort
+from flightstack.drivers.tk3_judge import JudgeLimits, Tk3Judge
 from flightstack.drivers.tk3_sequencer import LinkState, SequencerConfig, StepOutput, Tk3Sequencer
 
 
@@ -35,6 +36,7 @@ class Tk3LinkConfig:
     battery_rate_hz: float = 10.0
     mag_rate_hz: float = 0.0
     sequencer: SequencerConfig | None = None  # None: defaults for n_motors and these rates
+    judge: JudgeLimits | None = None  # None: every decoded value is believed
 
 
 @dataclass(slots=True)
@@ -62,6 +64,7 @@ class Tk3Link:
         self._motor_clocks = [PassiveClock(config.motor_rate_hz or 1.0) for _ in range(n)]
         self._battery_clock = PassiveClock(config.battery_rate_hz or 1.0)
         self._mag_clock = PassiveClock(config.mag_rate_hz or 1.0)
+        self.judge = Tk3Judge(config.judge, n) if config.judge is not None else None
         self.imu_rate = RateMeter()
         self.motor_rates = [RateMeter() for _ in range(n)]
         self.spinning = [False] * n
@@ -95,6 +98,8 @@ class Tk3Link:
 
     def _on_connected(self, now_s: float) -> None:
         self.parser.reset_sequences()
+        if self.judge is not None:
+            self.judge.reset()
         for c in (self._imu_clock, self._battery_clock, self._mag_clock, *self._motor_clocks):
             c.reset()
         for r in (self.imu_rate, *self.motor_rates):
@@ -197,14 +202,18 @@ class Tk3Link:
         """One frame; ``arrival_s`` is its latest possible arrival, ``now_s`` the read's."""
         kind = body[0]
         if kind == 0x49:  # I
-            batch.imu.append(tk3.decode_imu(body, self._imu_clock.stamp(body[1], arrival_s)))
-            self.imu_rate.tick(now_s)
+            s = tk3.decode_imu(body, self._imu_clock.stamp(body[1], arrival_s))
+            self.imu_rate.tick(now_s)  # (the link delivered it: its rate is the link's)
+            if self.judge is None or self.judge.imu(s):
+                batch.imu.append(s)
         elif kind == 0x4D:  # M
             i = (body[2] & 0x0F) - 1
             if not 0 <= i < len(self._motor_clocks):
                 self.unknown_motor_ids += 1
                 return
             m = tk3.decode_motor(body, self._motor_clocks[i].stamp(body[1], arrival_s))
+            if self.judge is not None:
+                m = self.judge.motor(m)
             self.spinning[i], self.emergency[i] = m.spinning, m.emergency
             self.motor_rates[i].tick(now_s)
             batch.motors.append(m)
@@ -266,6 +275,15 @@ class Tk3Link:
     def counters(self) -> dict[str, int]:
         c = {f"parser_{k}": v for k, v in self.parser.counters().items()}
         c.update({f"port_{k}": v for k, v in self.port.counters().items()})
+        if self.judge is not None:
+            j = self.judge.counters
+            c.update(
+                judge_imu_dropped=j.imu_dropped,
+                judge_imu_reanchored=j.imu_reanchored,
+                judge_speed_dropped=j.speed_dropped,
+                judge_speed_reanchored=j.speed_reanchored,
+                judge_status_held=j.status_held,
+            )
         c["clock_resets"] = self._imu_clock.resets
         c["clock_stamps_held"] = self._imu_clock.held
         c["unknown_motor_ids"] = self.unknown_motor_ids

@@ -7,14 +7,15 @@ Behaviour (matching the LAAS rotorcraft component):
   to 1 over ``ramp_up_s``; the velocities sent are ``scale × desired``.
 * command watchdog: a desired-velocity command older than ``command_timeout_s`` ramps the
   scale down to 0 over ``ramp_down_s`` and then stops the motors (``x``); so does ``stop``.
-* failures (→ ``x`` at once, phase FAILED until the next ``start``): a motor emergency flag,
-  a started motor that stops spinning, the IMU absent (no sample for ``imu_timeout_s``), while
-  motors turn; an IMU or motor rate below ``min_rate_ratio`` of the requested rate for
-  ``rate_fail_s`` while the motors start (on the ground). Without motors turning, those
-  conditions are only reported (``health``), and so is a low rate once the motors are up: a
-  host stalled for tens of milliseconds drops a 0.25 s window below the ratio, a loaded one
-  for seconds, and cutting the motors of a vehicle that may be in the air is the failure (the
-  mission lands it: its estimator and overrun failsafes, ``docs/mission.md``).
+* failures (→ ``x`` at once, phase FAILED until the next ``start``): the IMU absent (no
+  sample for ``imu_timeout_s``) while motors turn (nothing can fly without it); while the
+  motors start (on the ground), a motor emergency flag, a started motor that stops spinning,
+  an IMU or motor rate below ``min_rate_ratio`` of the requested rate for ``rate_fail_s``.
+  Otherwise those conditions are only reported (``health``): once the motors are up, an
+  emergency means the board cut that one motor itself, and a low rate means a host stalled
+  for tens of milliseconds (a 0.25 s window below the ratio) or loaded for seconds; cutting
+  every motor of a vehicle that may be in the air for either would drop it (the flight
+  sequence and the mission land it: ``docs/mission.md``).
 
 The machine does no I/O and reads no clock: :meth:`step` takes the measured state and the time,
 and returns the frames to send and the scale to apply.
@@ -153,16 +154,19 @@ class Tk3Sequencer:
             self._fail(s.now_s, f"motor {self._motor + 1} did not start", out)
 
     def _problem(self, s: LinkState, imu_present: bool) -> tuple[str, bool]:
-        """The current problem ('' if none) and whether it is a failure now."""
+        """The current problem ('' if none) and whether it is a failure now. A motor's
+        emergency or stop fails a start (on the ground); once the motors are up it is
+        reported only: the board has cut that motor itself, and stopping the others in the
+        air for it would drop the vehicle (the flight sequence and the mission decide)."""
         cfg = self.config
         if any(s.emergency):  # the loops only find which one
             for i in range(cfg.n_motors):
                 if s.emergency[i]:
-                    return f"motor {i + 1} emergency", True
+                    return f"motor {i + 1} emergency", self.phase is Phase.STARTING
         if self.phase in _SPUN_UP and not all(s.spinning):
             for i in range(cfg.n_motors):
                 if not s.spinning[i]:
-                    return f"motor {i + 1} stopped", True
+                    return f"motor {i + 1} stopped", False
         if not imu_present:
             return "imu absent", True
         low = ""

@@ -29,6 +29,7 @@ from ..config.links import LinksConfig, Tk3Section
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import Battery, ComponentHealth, Imu, MotorCmd, MotorControl, MotorState
 from ..drivers import tk3
+from ..drivers.tk3_judge import JudgeLimits
 from ..drivers.tk3_link import Tk3Batch, Tk3Link, Tk3LinkConfig
 from ..drivers.tk3_sequencer import Phase, SequencerConfig
 
@@ -43,7 +44,7 @@ class LockstepTimeout(RuntimeError):
 class FcLink:
     """The tk3 link of the daemon, shared by ``fc_rx``, ``fc_tx`` and the lockstep clock."""
 
-    def __init__(self, section: Tk3Section, lockstep: bool):
+    def __init__(self, section: Tk3Section, lockstep: bool, speed_max_hz: float):
         self.section = section
         self.lockstep = lockstep
         self.link = Tk3Link(
@@ -66,6 +67,20 @@ class FcLink:
                     rate_fail_s=section.rate_fail_s,
                     imu_rate_hz=section.imu_rate_hz,
                     motor_rate_hz=section.motor_rate_hz,
+                ),
+                judge=JudgeLimits(
+                    imu_period_s=1.0 / (section.imu_rate_hz or 1.0),
+                    motor_period_s=1.0 / (section.motor_rate_hz or 1.0),
+                    speed_max_hz=speed_max_hz,
+                    gyro_step_rad_s=section.gyro_step_rad_s,
+                    acc_step_m_s2=section.acc_step_m_s2,
+                    gyro_floor_rad_s=section.gyro_floor_rad_s,
+                    acc_floor_m_s2=section.acc_floor_m_s2,
+                    gate_factor=section.gate_factor,
+                    gate_window=section.gate_window,
+                    speed_step_hz=section.speed_step_hz,
+                    status_confirm=section.status_confirm,
+                    believe_after=section.believe_after,
                 ),
             )
         )
@@ -269,7 +284,7 @@ class FcRxTask(Task):
             level=ComponentHealth.FAILED if failed else ComponentHealth.OK,
             flags=int(silent) | (int(seq.phase is Phase.FAILED) << 1),
             rate_hz=link.imu_rate.update(t_s) if not silent else 0.0,
-            errors=link.parser.dropped,
+            errors=link.parser.dropped + link.judge.dropped,
             text=text[:64],
         )
 

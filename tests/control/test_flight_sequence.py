@@ -177,15 +177,26 @@ def test_motor_start_timeout_stops_and_fails(seq):
     assert "timed out" in seq.failure
 
 
-def test_a_motor_stopping_in_the_air_is_an_emergency(seq):
+def test_a_motor_stopping_in_the_air_is_reported_and_never_cuts_the_others(seq):
     w = World()
     run_until(w, seq, Phase.MOTOR_START)
     w.spinning = 6
     run_until(w, seq, Phase.HOVER)
     w.spinning = 5
     out = w.step(seq)
+    assert out.motor is Motor.NONE and seq.phase is Phase.HOVER
+    assert seq.motor_fault == "only 5 motors spinning"
+    assert [sev for sev, _ in out.events] == [2]  # one error event, once
+    assert not w.step(seq).events and seq.phase is Phase.HOVER
+
+
+def test_a_motor_emergency_on_the_ground_cuts_the_motors(seq):
+    w = World()
+    run_until(w, seq, Phase.MOTOR_START)
+    w.spinning = 6
+    w.emergency = True
+    out = w.step(seq)
     assert out.motor is Motor.EMERGENCY_STOP and seq.phase is Phase.FAILED
-    assert any(sev == 2 for sev, _ in out.events)
 
 
 def test_stale_motor_telemetry_in_the_air_is_not_a_motor_failure(seq):

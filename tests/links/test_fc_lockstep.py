@@ -44,7 +44,7 @@ def _board(serve, pipelined: bool):
     server, port = serve(_Identifies())
     section = replace(load_stack(ROOT / "config/stack.yaml").links.tk3, device=port.path,
                       lockstep_pipelined=pipelined)  # fmt: skip
-    fc = FcLink(section, lockstep=True)
+    fc = FcLink(section, lockstep=True, speed_max_hz=75.0)
     fc.open(0.0)
     with server.lock:
         port.read()  # the identification request and the stream periods

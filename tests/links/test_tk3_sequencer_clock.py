@@ -156,18 +156,36 @@ def test_stale_command_ramps_down_then_stops() -> None:
     assert out.frames == [tk3.encode_stop()] and seq.phase == Phase.IDLE
 
 
+def test_the_imu_absent_with_the_motors_up_stops_them_at_once() -> None:
+    seq, t = _started()
+    out = seq.step(_state(t + 1.0, [True] * 3, last_imu_s=-1.0))
+    assert seq.phase == Phase.FAILED and "imu absent" in seq.failure
+    assert out.frames == [tk3.encode_stop()] and not out.send_velocity
+
+
 @pytest.mark.parametrize(
-    ("kw", "why"),
+    ("spinning", "kw", "why"),
     [
-        ({"emergency": [False, True, False]}, "motor 2 emergency"),
-        ({"last_imu_s": -1.0}, "imu absent"),
+        ([True] * 3, {"emergency": [False, True, False]}, "motor 2 emergency"),
+        ([True, False, True], {}, "motor 2 stopped"),
     ],
 )
-def test_failures_stop_the_motors_at_once(kw, why) -> None:
+def test_a_motor_lost_with_the_motors_up_is_reported_the_others_fly_on(spinning, kw, why):
+    # the board cut that motor itself; an "x" for it would stop all six in the air
     seq, t = _started()
-    out = seq.step(_state(t + 1.0, [True] * 3, **kw))
-    assert seq.phase == Phase.FAILED and why in seq.failure
-    assert out.frames == [tk3.encode_stop()] and not out.send_velocity
+    for dt in (0.5, 1.0, 5.0):
+        out = seq.step(_state(t + dt, spinning, **kw))
+        assert why in out.health and seq.phase != Phase.FAILED
+        assert out.frames == [] and out.send_velocity
+
+
+def test_a_motor_emergency_while_starting_stops_them() -> None:
+    seq = Tk3Sequencer(SequencerConfig(n_motors=3))
+    seq.start(0.0)
+    seq.step(_state(0.0, [False] * 3))
+    out = seq.step(_state(0.1, [True, False, False], emergency=[True, False, False]))
+    assert seq.phase is Phase.FAILED and "motor 1 emergency" in seq.failure
+    assert out.frames == [tk3.encode_stop()]
 
 
 @pytest.mark.parametrize(
@@ -214,9 +232,3 @@ def test_problems_are_only_reported_when_idle() -> None:
     out = seq.step(_state(5.0, [False, False], last_imu_s=0.0))
     assert out.health == "imu absent" and not out.imu_present
     assert seq.phase == Phase.IDLE and out.frames == []
-
-
-def test_a_motor_that_stops_while_flying_is_a_failure() -> None:
-    seq, t = _started()
-    seq.step(_state(t + 0.5, [True, False, True]))
-    assert seq.phase == Phase.FAILED and seq.failure == "motor 2 stopped"

@@ -164,7 +164,7 @@ def tk3_steps(n: int, pipelined: bool) -> dict[str, tuple[float, float]]:
     master, slave, path = _pty()
     section = replace(cfg.links.tk3, device=path, ramp_up_s=0.001, min_rate_ratio=0.0,
                       lockstep_pipelined=pipelined)  # fmt: skip
-    fc = FcLink(section, lockstep=False)
+    fc = FcLink(section, lockstep=False, speed_max_hz=75.0)
     fc.link.port.open(must_open=True)
     os.write(master, tk3.frame(b"?flymu1.8"))
     fc.open(0.0)
