@@ -245,6 +245,9 @@ flight:
   stale_s: 0.5                # as control.safety.stale_s
   start_tolerance_m: 0.05     # a mission trajectory must start within 5 cm of the hover pose,
   start_tolerance_rad: 0.05   # ... and within ~3 deg of its attitude and arm joints
+  stop_timeout_s: 60.0        # s, (0, 600]; SIGTERM/SIGINT in the air: not on the ground this
+                              # long after the signal, the motors stop (the last resort; a
+                              # mission abort's retreat and landing take ~15 s)
 
 # Estimator (UKF, 1 kHz) and end-effector estimate.
 # Schema: flightstack/config/estimation.py (unit and range of every key).

@@ -71,7 +71,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"flightstack: {rt.line()}", file=sys.stderr, flush=True)
 
     built = daemon.context.built
-    safe_stop = SafeStop(ex, built.get("flight"), mission=built.get("mission"))
+    safe_stop = SafeStop(
+        ex, built.get("flight"), timeout_s=cfg.flight.stop_timeout_s, mission=built.get("mission")
+    )
 
     def on_signal(signum, frame):  # acted upon after the current tick (SafeStop.done)
         safe_stop.request()

@@ -52,3 +52,6 @@ class FlightConfig:
     start_tolerance_rad: float = positive(
         "rad", 1.0, "... and its attitude and arm joints this close to those held"
     )
+    stop_timeout_s: float = positive(
+        "s", 600.0, "SIGTERM in the air: not on the ground this long after it, the motors stop"
+    )
