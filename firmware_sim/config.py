@@ -162,16 +162,21 @@ def _read(spec: Any, value: Any, path: str, errors: list[str]) -> Any:
             kind = "an integer" if spec.integer else "a number"
             errors.append(f"{path}: expected {kind} [{spec.unit}], got {value!r}")
             return None
+        try:
+            finite = math.isfinite(value)
+        except OverflowError:  # an integer beyond any float
+            finite = False
         low_bad = value <= spec.lo if spec.lo_open else value < spec.lo
-        if low_bad or value > spec.hi or not math.isfinite(value):
+        if low_bad or value > spec.hi or not finite:
             br = "(" if spec.lo_open else "["
             errors.append(f"{path}: {value!r} outside {br}{spec.lo:g}, {spec.hi:g}] {spec.unit}")
+            return None
         return int(value) if spec.integer else float(value)
     if isinstance(spec, Vec):
         try:
             arr = np.array(value, dtype=float)
             ok = arr.shape == spec.shape and all(_is_real(x) for x in np.ravel(value))
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             ok = False
         if not ok:
             errors.append(f"{path}: expected numbers of shape {spec.shape} [{spec.unit}]")
@@ -197,8 +202,12 @@ def _load_yaml(path: Path) -> Any:
             return yaml.safe_load(f)
     except OSError as e:
         raise SimConfigError([f"{path}: cannot read: {e.strerror}"]) from e
+    except UnicodeDecodeError as e:
+        raise SimConfigError([f"{path}: not UTF-8 text: {e}"]) from e
     except yaml.YAMLError as e:
         raise SimConfigError([f"{path}: invalid YAML: {e}"]) from e
+    except RecursionError as e:  # PyYAML builds nested collections recursively
+        raise SimConfigError([f"{path}: invalid YAML: nested too deeply"]) from e
 
 
 def read_mapping(spec: Section, data: Any, file: str) -> Node:
@@ -238,7 +247,8 @@ def load_scenario_data(path: str | Path, _depth: int = 0) -> dict:
     base_name = data.pop("extends", None)
     if base_name is None:
         return data
-    if not isinstance(base_name, str) or _depth > 4:
+    sibling = isinstance(base_name, str) and base_name not in ("", ".", "..")
+    if not sibling or any(c in base_name for c in "/\\\0") or _depth > 4:
         raise SimConfigError([f"{path}: extends: expected a scenario name (at most 4 levels)"])
     base = load_scenario_data(path.with_name(f"{base_name}.yaml"), _depth + 1)
     errors: list[str] = []

@@ -19,6 +19,8 @@ from the log's info/parameter messages; :func:`open_log` then dispatches on the 
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, Protocol
@@ -58,10 +60,13 @@ class NpzLogSource(ColumnLog):
         try:
             with np.load(self.path, allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}
-        except (OSError, ValueError) as e:
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as e:
             raise LogFormatError(f"{self.path}: not a readable .npz recording ({e})") from e
         meta = arrays.pop(_META, None)
-        self.meta: Mapping[str, Any] = json.loads(str(meta)) if meta is not None else {}
+        try:
+            self.meta: Mapping[str, Any] = json.loads(str(meta)) if meta is not None else {}
+        except ValueError as e:
+            raise LogFormatError(f"{self.path}: {_META} is not JSON ({e})") from e
         self._topics: dict[str, dict[str, np.ndarray]] = {}
         for key, a in arrays.items():
             topic, sep, field = key.rpartition(_SEP)

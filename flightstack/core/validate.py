@@ -199,7 +199,12 @@ class _Loader:
         if tp is int and not isinstance(v, int):
             self.err(key, f"expected an integer {what}, got {v!r}".rstrip())
             return None
-        if not math.isfinite(v):
+        try:
+            finite = math.isfinite(v)
+        except OverflowError:  # an integer beyond any float
+            self.err(key, f"an integer of {len(str(abs(v)))} digits is out of range {what}")
+            return None
+        if not finite:
             self.err(key, f"expected a finite number {what}, got {v!r}".rstrip())
             return None
         lo, hi = meta.get("lo"), meta.get("hi")
@@ -263,15 +268,19 @@ def read_yaml(path: str | Path) -> Any:
     """Read a YAML file, turning I/O and syntax errors into :class:`ConfigError`."""
     p = Path(path)
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
     except OSError as e:
         raise ConfigError([ConfigIssue(str(p), "", f"cannot read: {e.strerror}")]) from e
+    except UnicodeDecodeError as e:
+        raise ConfigError([ConfigIssue(str(p), "", f"not UTF-8 text: {e}")]) from e
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark else ""
         raise ConfigError([ConfigIssue(str(p), where, f"invalid YAML: {e}")]) from e
+    except RecursionError as e:  # PyYAML builds nested collections recursively
+        raise ConfigError([ConfigIssue(str(p), "", "invalid YAML: nested too deeply")]) from e
 
 
 def load_yaml(cls: type[T], path: str | Path, strip: tuple[str, ...] = ()) -> T:

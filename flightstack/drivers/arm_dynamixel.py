@@ -107,13 +107,29 @@ class BlockingPort(dxl.PortHandler):
         return data
 
 
+class StatusPackets(dxl.Protocol2PacketHandler):
+    """The SDK's Protocol 2.0 handler, handing on a received status packet without its CRC.
+
+    The SDK reads a status packet's parameters by slicing the whole packet, CRC included: a
+    packet with fewer parameters than asked for would give its CRC bytes as data (a hardware
+    error status, a model number) or be indexed past its end. Without the CRC it gives
+    fewer bytes, which the driver counts as a failed read.
+    """
+
+    def rxPacket(self, port, fast_option):  # the SDK's name
+        rxpacket, result = super().rxPacket(port, fast_option)
+        if result == dxl.COMM_SUCCESS and not fast_option:
+            del rxpacket[-2:]
+        return rxpacket, result
+
+
 class DynamixelArm:
     def __init__(self, config: ArmConfig) -> None:
         if len(config.servo_ids) != len(config.model_numbers):
             raise ValueError("ArmConfig: servo_ids and model_numbers differ in length")
         self.config = config
         self._port: dxl.PortHandler | None = None
-        self._packet = dxl.PacketHandler(2.0)
+        self._packet = StatusPackets()
         self._sync_write: dxl.GroupSyncWrite | None = None
         self._sync_read: dxl.GroupSyncRead | None = None
         self._next_health_s = -math.inf
@@ -161,7 +177,10 @@ class DynamixelArm:
 
     def _check_model(self, servo_id: int, expected: int) -> None:
         for _ in range(self.PING_ATTEMPTS):
-            model, result, _ = self._packet.ping(self._port, servo_id)
+            try:
+                model, result, _ = self._packet.ping(self._port, servo_id)
+            except IndexError:  # an answer without its model number (see StatusPackets)
+                model, result = 0, dxl.COMM_RX_CORRUPT
             if result == dxl.COMM_SUCCESS:
                 break
         if result != dxl.COMM_SUCCESS:
@@ -211,8 +230,14 @@ class DynamixelArm:
             if not sr.isAvailable(servo_id, ADDR_PRESENT_VELOCITY, 8):
                 self.read_failures += 1
                 return None
-            vel.append(units_to_rad_s(_signed32(sr.getData(servo_id, ADDR_PRESENT_VELOCITY, 4))))
-            pos.append(_signed32(sr.getData(servo_id, ADDR_PRESENT_VELOCITY + 4, 4)))
+            try:  # the SDK indexes the answer without checking its length
+                v = sr.getData(servo_id, ADDR_PRESENT_VELOCITY, 4)
+                p = sr.getData(servo_id, ADDR_PRESENT_VELOCITY + 4, 4)
+            except IndexError:  # a status packet shorter than the 8 bytes asked for
+                self.read_failures += 1
+                return None
+            vel.append(units_to_rad_s(_signed32(v)))
+            pos.append(_signed32(p))
         return ArmReading(tuple(p * POSITION_UNIT_RAD for p in pos), tuple(vel))
 
     def poll_health(self, now_s: float) -> ServoHealth | None:
@@ -226,17 +251,15 @@ class DynamixelArm:
         return self.read_health(servo_id)
 
     def read_health(self, servo_id: int) -> ServoHealth | None:
-        err_status, result, _ = self._packet.read1ByteTxRx(
-            self._port, servo_id, ADDR_HARDWARE_ERROR
-        )
-        if result != dxl.COMM_SUCCESS:
+        err, result, _ = self._packet.readTxRx(self._port, servo_id, ADDR_HARDWARE_ERROR, 1)
+        if result != dxl.COMM_SUCCESS or len(err) != 1:
             self.health_failures += 1
             return None
         data, result, _ = self._packet.readTxRx(self._port, servo_id, ADDR_PRESENT_VOLTAGE, 3)
         if result != dxl.COMM_SUCCESS or len(data) != 3:
             self.health_failures += 1
             return None
-        return ServoHealth(servo_id, err_status, (data[0] | data[1] << 8) / 10.0, float(data[2]))
+        return ServoHealth(servo_id, err[0], (data[0] | data[1] << 8) / 10.0, float(data[2]))
 
     # --- shutdown --------------------------------------------------------------------------
 

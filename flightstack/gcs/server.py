@@ -209,7 +209,9 @@ class GcsServer:
     def _handle(self, m, addr: Address) -> None:
         c = self.counters
         kind = m.get_type()
-        if kind == "BAD_DATA":
+        # UNKNOWN_<id>: a message id outside the dialect, whose CRC cannot be checked (no
+        # CRC_EXTRA): most often a corrupted id; never a sender to learn.
+        if kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):
             c.rx_bad += 1
             return
         c.rx_messages += 1
@@ -311,7 +313,7 @@ class GcsServer:
     def _execute(self, m) -> int:
         if m.command == mv.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES or (
             m.command == mv.MAV_CMD_REQUEST_MESSAGE
-            and int(m.param1) == mv.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+            and m.param1 == mv.MAVLINK_MSG_ID_AUTOPILOT_VERSION  # a float: NaN, inf arrive
         ):
             self._send([self._autopilot_version()])
             return mv.MAV_RESULT_ACCEPTED

@@ -115,6 +115,13 @@ class UlogLogSource(ColumnLog):
             raise LogReadError(f"{self.path}: cannot read: {e.strerror}") from e
         if len(data) < 16 or data[:7] != ulog.MAGIC:
             raise LogReadError(f"{self.path}: not a ULog file")
+        try:
+            self._parse(data)
+        except (struct.error, IndexError, ValueError, yaml.YAMLError) as e:
+            # a whole record whose body does not fit its type: the file is damaged
+            raise LogReadError(f"{self.path}: damaged log: {type(e).__name__}: {e}") from e
+
+    def _parse(self, data: bytes) -> None:
         self.start_us = struct.unpack_from("<Q", data, 8)[0]
         infos: dict[str, Any] = {}
         multi: dict[str, list[str]] = {}

@@ -111,8 +111,9 @@ class Trajectory:
         if c.shape != (n,) or not np.all((c == 0) | (c == 1)):
             raise TrajectoryError("in_contact: expected N values, each 0 or 1")
         seg = np.asarray(self.segment)
-        if seg.shape != (n,) or np.any(seg != np.round(seg)) or np.any(seg < 0):
-            raise TrajectoryError("segment: expected N non-negative integers")
+        # below 2**53: every integer is exact as a float, and the cast to int64 is defined
+        if seg.shape != (n,) or np.any(seg != np.round(seg)) or np.any((seg < 0) | (seg >= 2**53)):
+            raise TrajectoryError("segment: expected N non-negative integers (below 2**53)")
         object.__setattr__(self, "in_contact", _ro(c.astype(bool)))
         object.__setattr__(self, "segment", _ro(seg.astype(np.int64)))
         # for sample(): Python lists are cheaper than numpy scalars one at a time
