@@ -401,6 +401,9 @@ mission:
     retreat_hold_s: 2.0
     backoff_m: 0.30           # then 30 cm further, arm folded, and land
     near_surface_m: 0.15      # a tip within 15 cm of the pipe retreats first
+    log_failure: land         # land | continue: a flight-log write failure in flight is a
+                              # failsafe (retreat, land): an inspection nobody can review is
+                              # not worth flying on; continue only warns (the ground station)
 
 # Schema: flightstack/config/logging.py (every key has a unit and a range, checked at load).
 # Format and layout of the file: flightstack/logging/ulog.py; reading: docs/operations.md.
@@ -414,9 +417,6 @@ logging:
   # Topics with several publishers (health, events) must take every message.
   default_rate_hz: 100
   topics:
-    log_failure: land         # land | continue: a flight-log write failure in flight is a
-                              # failsafe (retreat, land): an inspection nobody can review is
-                              # not worth flying on; continue only warns (the ground station)
     imu: 1000                 # every IMU sample (the raw input: a log can be replayed)
     motors/state: 1000        # every message (the tk3 M stream is 100 Hz)
     motors/cmd: 250

@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import time
 
-from .session import Session
+from .session import HOST_CLOSED, Session
 
 _RESYNC_S = 0.05  # a silent stretch that fell this far behind the wall clock restarts its pace
 FINAL_ACK_TIMEOUT_S = 1.0
@@ -79,6 +79,10 @@ class LockstepLoop:
                     s.stop_reason = s.stop_reason or "duration reached"
                 continue
             self._serve_once()
+        if self._pending and s.stop_reason == HOST_CLOSED:
+            # what the host wrote last (its stop) still reaches the board before the coast
+            s.feed_tk3(self._pending)
+            self._pending = b""
 
     def _stream_on(self) -> bool:
         s = self.s

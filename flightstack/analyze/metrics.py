@@ -142,7 +142,22 @@ def timing_figures(src: LogSource) -> dict[str, Any]:
     if src.has("health/executive"):
         out["overruns"] = int(np.asarray(src.topic("health/executive")["overruns"])[-1])
     out["realtime"] = realtime_figures(src)
+    out["link_errors"] = link_errors(src)
     return out
+
+
+LINKS = ("tk3", "arm", "ec", "mocap", "gcs")  # the components whose health counts link drops
+
+
+def link_errors(src: LogSource) -> dict[str, int]:
+    """Per device link, what it dropped and counted over the run (its last ``health``
+    report's ``errors``: bad frames, implausible values, failed reads, bad datagrams)."""
+    if not src.has("health"):
+        return {}
+    h = src.topic("health")
+    comp, errors = [str(c) for c in h["component"]], np.asarray(h["errors"])
+    last = {c: int(e) for c, e in zip(comp, errors, strict=True) if c in LINKS}
+    return {c: last[c] for c in LINKS if c in last}
 
 
 def _last(cols, name: str):

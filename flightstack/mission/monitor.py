@@ -68,6 +68,7 @@ class Measured:
     battery_v: float  # 0: unknown
     overrun_ratio: float  # of the executive's ticks over the last report period
     log_failed: bool = False  # the flight log's writer has failed (final)
+    motor_fault: str = ""  # the flight sequence's report of a motor lost in the air
 
 
 @dataclass(frozen=True)
@@ -121,6 +122,9 @@ class FaultMonitor:
         self._persist(m.t_s, "battery low", low, c.battery_low_s)
         overruns = m.overrun_ratio > c.overrun_ratio_max
         self._persist(m.t_s, "executive overruns", overruns, c.overrun_sustained_s)
+        # a motor lost in the air (the board cut it; the flight sequence already judged it
+        # over several frames, drivers/tk3_judge.py): land on the others at once
+        self._raise_if("motor lost", bool(m.motor_fault))
         # the log is dead for the rest of the flight (writer.py): no persistence to wait for
         self._raise_if("log write failed", m.log_failed and c.log_failure == "land")
         return tuple(self.active)

@@ -342,6 +342,7 @@ class MissionTask(Task):
             battery_v=bat.voltage_v if bat is not None else 0.0,
             overrun_ratio=self._overrun_ratio,
             log_failed=log_failed(self._log),
+            motor_fault=self.flight.seq.motor_fault,
         )
 
     def _imu_gap_s(self, t_s: float, imu: Imu | None, published: int) -> float:

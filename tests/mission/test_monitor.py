@@ -107,6 +107,13 @@ def test_an_unknown_battery_voltage_is_not_low_and_faults_keep_their_order():
     assert m.update(ok(1.1, mocap_age_s=1.0, ec_age_s=1.0)) == ("EC instrument lost", "mocap lost")
 
 
+def test_a_motor_lost_in_the_air_is_a_fault_at_once_and_stays():
+    m = FaultMonitor(CFG)
+    assert m.update(ok(5.0)) == ()
+    assert m.update(ok(5.02, motor_fault="motor emergency")) == ("motor lost",)
+    assert m.update(ok(5.04)) == ("motor lost",)
+
+
 # ---- the flight log ---------------------------------------------------------------------------
 
 
