@@ -454,6 +454,7 @@ SCENARIO_SPEC = Section(
         motors=Section(
             dict(speed_noise_hz=Num("rev/s", 0.0, 10.0), current_noise_a=Num("A", 0.0, 5.0))
         ),
+        battery=Section(dict(charge_used_ah=Num("Ah", 0.0, 5.0))),
         wind=Section(
             dict(
                 mean_speed_m_s=Num("m/s", 0.0, 30.0),

@@ -20,8 +20,8 @@ and ``.json``, printed too; exit 0 when every row passes.
 
 Not in the matrix, and why (listed in the output): executive overruns (in lockstep the clock
 waits for the stack: there are none; ``tests/sitl/test_realtime_overrun.py`` is the wall-clock
-case), a battery draining to its threshold (the simulated pack holds a whole flight; the
-battery failsafe's test lowers the margin instead).
+case), a battery draining to its threshold (its charge, not a start time, sets the phase: one
+SITL test, ``test_a_draining_battery_lands``).
 """
 
 from __future__ import annotations
@@ -137,8 +137,9 @@ def catalogue() -> list[Fault]:
 NOT_IN_MATRIX = {
     "executive overruns": "lockstep waits for the stack: no slips by construction; the "
     "wall-clock case is tests/sitl/test_realtime_overrun.py",
-    "battery draining": "the simulated pack holds a whole flight; tests/sitl/test_failsafes.py "
-    "test_battery_low_lands raises the threshold instead",
+    "battery draining": "one row, not one per phase: the pack's charge sets when it crosses "
+    "the threshold (tests/sitl/test_failsafes.py test_a_draining_battery_lands: a pack with "
+    "4.38 of its 5 Ah used passes preflight at 14.30 V and trips 7 s into the scan)",
 }
 
 

@@ -99,6 +99,11 @@ motors:
   speed_noise_hz: 0.2
   current_noise_a: 0.05
 
+# The 4S pack (5 Ah, firmware_sim/plant/hardware.py): charge already used at the start, Ah,
+# [0, 5]; the open-circuit voltage falls linearly from 16.4 V (full) by 2.4 V (empty).
+battery:
+  charge_used_ah: 0.0
+
 # Wind: mean plus gusts (first-order filtered noise), blowing towards blow_azimuth_rad (in W,
 # from x_W towards y_W). Drag force on the vehicle 0.5 rho CdA |v_rel| v_rel per R axis.
 wind:

@@ -197,9 +197,10 @@ class PropellerMotors:
 class Battery:
     """A 4S pack: open-circuit voltage falling linearly with the charge used, and a resistance."""
 
-    def __init__(self) -> None:
-        self.used_ah = 0.0
+    def __init__(self, used_ah: float = 0.0) -> None:
+        self.used_ah = used_ah
         self.voltage_v = hw.BATTERY_FULL_V
+        self.update(0.0, 0.0)  # the open-circuit voltage of that charge
 
     def update(self, current_a: float, dt_s: float) -> None:
         self.used_ah += current_a * dt_s / 3600.0

@@ -140,7 +140,7 @@ class Plant:
             robot, pert, self.dt_s, d.ctrl[0:6], stream(seed_, "motors"), scenario.motors
         )
         self.servos = ArmServos(robot, m, d, ids.servo_act, ids.q_motor_qpos, ids.q_motor_dof)
-        self.battery = Battery()
+        self.battery = Battery(scenario.battery.charge_used_ah)
         self.imu = Imu(
             scenario.imu,
             self.dt_s,

@@ -119,20 +119,16 @@ def test_contact_lost_reapproaches_once_then_aborts(tmp_path):
     assert_safe_landing(f, reason, f.event_time(f"failsafe: {reason}"))
 
 
-def test_battery_low_lands(tmp_path):
-    # The simulated 4S pack gives 16.4 V at rest and ~16.15 V under the hover load: with the
-    # threshold at 16.3 V the preflight check passes on the ground and the failsafe trips in
-    # the air, as a low pack would, after its 2 s of persistence.
-    f = fly(tmp_path, stack={"mission": {"failsafe": {"battery_low_v": 16.3}}})
-    assert f.metrics["outcome"] == "aborted: battery low", f.metrics
+def test_a_draining_battery_lands(tmp_path):
+    # The simulated 5 Ah 4S pack starts with 4.38 Ah used: 14.30 V at rest, above the shipped
+    # threshold (mission.failsafe.battery_low_v, 14.0 V), so preflight passes; under the
+    # flight's load and as it drains it crosses the threshold in the air, and after its 2 s of
+    # persistence the failsafe lands the vehicle.
+    f = fly(tmp_path, scenario={"battery": {"charge_used_ah": 4.38}})
     t = f.event_time("failsafe: battery low")
-    assert phase_at(f, t - 0.05) not in ("waiting", "preflight")  # flying
-    after = f.truth_after(t)
-    assert after["p_W_R_z"].max() > f.truth["p_W_R_z"][0] + 0.1  # it was in the air
-    assert f.truth["clearance_m"].min() > MIN_CLEARANCE_M
-    assert after["feet_on_ground"][-1] >= 3
-    assert np.abs(np.stack([after[f"w_hz_{i}"][-1] for i in range(1, 7)])).max() < SPEED_MIN_HZ
-    assert np.min(after["v_W_R_z"]) > -0.6  # came down under control, not by a fall
+    assert phase_at(f, t - 0.05) == "scan"  # in contact, 7 s into the scan (38.1 s)
+    assert_safe_landing(f, "battery low", t)
+    assert np.min(f.truth_after(t)["v_W_R_z"]) > -0.6  # came down under control
 
 
 def _free_udp_port() -> int:
