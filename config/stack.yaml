@@ -68,6 +68,8 @@ links:
       othex: {streaming_id: 1}
       ee: {streaming_id: 2}
     allow_lan: false          # true on the robot, host then the robot's LAN address
+    stuck_frames: 5           # frames, [2, 1000]: a pose repeated bit for bit this long is
+                              # frozen (real poses carry noise): published untracked
     server: ""                # robot: "<MoCap PC ip>:1510" (Motive's command port)
   ec:                         # eddy-current instrument
     device: /dev/ttyUSB2

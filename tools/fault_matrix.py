@@ -46,6 +46,7 @@ from flightstack.analyze.logsource import open_log  # noqa: E402
 from flightstack.experiments import Job, RunRecord, run_all  # noqa: E402
 from flightstack.logging.sitl_log import resolved_scenario_text  # noqa: E402
 
+RUN_ORDER = ("scan", "push", "detach", "takeoff", "approach", "landing")
 MIN_CLEARANCE_M = 0.05  # the mission's tolerances.min_clearance_m
 MAX_TOUCHDOWN_M_S = 1.0
 PHASE_OFFSET = 0.4  # the fault starts this fraction of the way into its phase
@@ -414,11 +415,15 @@ def write_report(out: Path, judged: list[Row], header: dict) -> str:
 def rejudge(out: Path, argv: list[str] | None) -> int:
     doc = json.loads((out / "fault_matrix.json").read_text())
     by_name = {f.name: f for f in catalogue()}
+    ran = [r for r in doc["rows"] if (Path(r["run_dir"]) / "metrics.json").exists()]
     judged = [
         judge(Row(r["fault"], r["phase"], r["seed"], r["run_dir"], r["t_fault_s"]),
               by_name[r["fault"]], read_flight(Path(r["run_dir"])))
-        for r in doc["rows"]
+        for r in ran
     ]  # fmt: skip
+    if len(ran) < len(doc["rows"]):
+        print(f"fault_matrix: {len(doc['rows']) - len(ran)} of {len(doc['rows'])} rows not "
+              "run (a matrix stopped early): left out", file=sys.stderr)  # fmt: skip
     write_report(out, judged, {k: v for k, v in doc.items() if k != "rows"})
     return 0 if all(r.passed for r in judged) else 1
 
@@ -466,8 +471,9 @@ def main(argv: list[str] | None = None) -> int:
         spans[job.record.seed] = (phase_spans(f), f)
 
     jobs, rows, stations = [], [], {}
-    for fault in faults:
-        for ph in phases:
+    # phase by phase (the scan first): a matrix stopped early has whole phases
+    for ph in sorted(phases, key=RUN_ORDER.index):
+        for fault in faults:
             for s in seeds:
                 (t0, t1), ref = spans[s][0][ph], spans[s][1]
                 t_fault = t0 + PHASE_OFFSET * (t1 - t0)
@@ -489,6 +495,15 @@ def main(argv: list[str] | None = None) -> int:
                 rec = RunRecord(f"{fault.name}/{ph}", s, str(d / "run"))
                 jobs.append(Job(rec, [*cmd, "--seed", str(s)]))
                 rows.append((Row(fault.name, ph, s, str(d / "run"), t_fault), fault))
+    header = {
+        "when": time.strftime("%Y-%m-%d %H:%M"),
+        "seeds": seeds,
+        "command": "tools/fault_matrix " + " ".join(argv if argv is not None else sys.argv[1:]),
+    }
+    # the plan first: --rejudge reads a matrix stopped before its end
+    (out / "fault_matrix.json").write_text(
+        json.dumps({**header, "rows": [r.__dict__ for r, _ in rows]}, indent=1, default=str)
+    )
     for gs in stations.values():
         gs.start()
     try:
@@ -497,11 +512,6 @@ def main(argv: list[str] | None = None) -> int:
         for gs in stations.values():
             gs.stop.set()
     judged = [judge(r, f, read_flight(Path(r.run_dir))) for r, f in rows]
-    header = {
-        "when": time.strftime("%Y-%m-%d %H:%M"),
-        "seeds": seeds,
-        "command": "tools/fault_matrix " + " ".join(argv if argv is not None else sys.argv[1:]),
-    }
     write_report(out, judged, header)
     if not finished:
         return 130

@@ -84,6 +84,9 @@ class MocapSection:
     allow_lan: bool = param(
         "-", doc="true on the robot: host may be a LAN address (false: loopback only, SITL/HIL)"
     )
+    stuck_frames: int = param(
+        "frames", 2, 1000, "a pose repeated bit for bit this many frames: untracked (frozen)"
+    )
     server: str = param(
         "-",
         doc="'ip:port' of the NatNet server's command port: a connect request is sent there at "

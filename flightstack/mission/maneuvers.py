@@ -114,8 +114,9 @@ def retreat(
     descend_to_z_m: float | None = None,
 ) -> Trajectory:
     """Away from the pipe from the pose held (see the module). With ``descend_to_z_m`` (the
-    position is lost: every second on the inertial prediction counts), the back-off, the fold
-    and the descent to that height are one motion, and the landing follows at once."""
+    position is lost: every second on the inertial prediction counts), the fold and the
+    descent to that height after the back-off are one motion, and the landing follows at
+    once."""
     p_E = held.p_W_E
     to_axis = pipe.to_pipe(p_E)
     radial_P = np.array([0.0, to_axis[1], to_axis[2]])
@@ -129,7 +130,9 @@ def retreat(
         a_out = _shifted(a, (retreat_m - gap) * n_out)
         parts.append(with_tip_offset(g.goto(a, a_out, RETREAT_SEGMENT), off))
         a = a_out
-    parts.append(with_tip_offset(g.hold(a, hold_s, RETREAT_SEGMENT), off))
+    if descend_to_z_m is None:  # (position lost: the controller sinks during a hold, and
+        # beside the pipe that passes the propellers along its side: 2 cm in the fault matrix)
+        parts.append(with_tip_offset(g.hold(a, hold_s, RETREAT_SEGMENT), off))
     horiz = np.array([n_out[0], n_out[1], 0.0])
     if np.linalg.norm(horiz) < 1e-3:  # over the top: back off the way the vehicle looks from
         horiz = -quat_to_rot(a.q_W_R)[:, 0] * np.array([1.0, 1.0, 0.0])
@@ -140,12 +143,13 @@ def retreat(
     b = _shifted(a, backoff_m * horiz)
     yaw = rpy_from_rot(quat_to_rot(b.q_W_R))[2]
     level = rot_to_quat(rot_from_rpy(np.array([0.0, 0.0, yaw])))
+    parts.append(with_tip_offset(g.goto(a, b, RETREAT_SEGMENT), off))
     if descend_to_z_m is None:
-        parts.append(with_tip_offset(g.goto(a, b, RETREAT_SEGMENT), off))
         away = Waypoint(b.p_W_R, level, np.asarray(folded_q_arm, float))
     else:
-        b = a  # one motion: away, down, level, folded
-        down = np.array([*(a.p_W_R[:2] + backoff_m * horiz[:2]), descend_to_z_m])
+        # Position lost: the back-off still comes first (a descent started beside the pipe
+        # passes the propellers along its side), then the fold and the descent in one motion.
+        down = np.array([*b.p_W_R[:2], descend_to_z_m])
         away = Waypoint(down, level, np.asarray(folded_q_arm, float))
     fold = tip.apply(g.goto(b, away, RETREAT_SEGMENT))
     # The fold's tip is the calibrated elastic arm's; the parts before kept the reference's own

@@ -1,4 +1,10 @@
-"""The MoCap link: NatNet rigid bodies to ``mocap/<body>``, with their capture time."""
+"""The MoCap link: NatNet rigid bodies to ``mocap/<body>``, with their capture time.
+
+A body whose pose repeats bit for bit in ``links.mocap.stuck_frames`` consecutive frames is
+published untracked (and counted in ``health`` errors) until it moves: a real body's measured
+pose always carries the cameras' noise, so a frozen one is a solver or a link that stopped
+updating while still reporting it tracked (seen in the fault matrix: the vehicle drifted into
+the pipe on a frozen pose before the estimator noticed, 4 s later)."""
 
 from __future__ import annotations
 
@@ -40,6 +46,10 @@ class MocapLinkTask(Task):
         self._count = dict.fromkeys(self.bodies, 0)
         self._next_health_s = 0.0
         self._window = (0.0, dict.fromkeys(self.bodies, 0))
+        self.stuck_frames = links.mocap.stuck_frames
+        self._last_pose: dict[str, tuple] = {}
+        self._repeats = dict.fromkeys(self.bodies, 0)
+        self.stuck = 0  # frames published untracked because their pose was frozen
 
     def setup(self, bus: TaskBus) -> None:
         self.pubs = {b: bus.publisher(f"mocap/{b}", MocapPose) for b in self.bodies}
@@ -50,6 +60,7 @@ class MocapLinkTask(Task):
             pub = self.pubs.get(p.name)
             if pub is None:
                 continue
+            tracked = p.tracking_valid and not self._frozen(p)
             pub.publish(
                 MocapPose(
                     t_s,
@@ -58,13 +69,23 @@ class MocapLinkTask(Task):
                     p_W=p.p_W_m,
                     q_W=p.q_wxyz,
                     mean_error_m=p.mean_error_m,
-                    tracked=p.tracking_valid,
+                    tracked=tracked,
                 )
             )
             self._last_s[p.name] = t_s
             self._count[p.name] += 1
         if t_s >= self._next_health_s:
             self._report(t_s)
+
+    def _frozen(self, p) -> bool:
+        pose = (*p.p_W_m, *p.q_wxyz)
+        same = self._last_pose.get(p.name) == pose
+        self._last_pose[p.name] = pose
+        self._repeats[p.name] = self._repeats[p.name] + 1 if same else 0
+        if self._repeats[p.name] + 1 >= self.stuck_frames:
+            self.stuck += 1
+            return True
+        return False
 
     def _report(self, t_s: float) -> None:
         t0, counts0 = self._window
@@ -82,7 +103,7 @@ class MocapLinkTask(Task):
                 level=ComponentHealth.FAILED if silent else ComponentHealth.OK,
                 flags=sum(1 << i for i, b in enumerate(self.bodies) if b in silent),
                 rate_hz=min(rates.values()) if rates else 0.0,
-                errors=c.get("malformed", 0) + c.get("bad_poses", 0),
+                errors=c.get("malformed", 0) + c.get("bad_poses", 0) + self.stuck,
                 text=("silent: " + ",".join(silent)) if silent else "ok",
             )
         )

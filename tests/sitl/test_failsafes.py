@@ -66,6 +66,18 @@ def test_mocap_lost_in_contact_retreats_holds_and_lands(tmp_path):
     assert_safe_landing(f, "mocap lost", t)
 
 
+def test_a_frozen_mocap_pose_is_mocap_lost(tmp_path):
+    # The vehicle's body keeps coming, reported tracked, with its pose frozen: the link
+    # publishes it untracked after links.mocap.stuck_frames (5) identical frames, then the
+    # usual 0.3 s. (Believed, it held the vehicle on a frozen estimate while it drifted into
+    # the pipe: the estimator noticed 4 s later.)
+    f = fly(tmp_path, faults=[fault("mocap", kind="stuck", index=0)])
+    t = f.event_time("failsafe: mocap lost")
+    assert phase_at(f, t - 0.05) == "scan"
+    assert 0.3 <= t - T_FAULT_S <= 0.45
+    assert_safe_landing(f, "mocap lost", t)
+
+
 def test_ec_instrument_lost_aborts_and_lands(tmp_path):
     f = fly(tmp_path, faults=[fault("ec")])
     t = f.event_time("failsafe: EC instrument lost")
