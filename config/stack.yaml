@@ -70,6 +70,8 @@ links:
     allow_lan: false          # true on the robot, host then the robot's LAN address
     stuck_frames: 5           # frames, [2, 1000]: a pose repeated bit for bit this long is
                               # frozen (real poses carry noise): published untracked
+    max_latency_s: 0.1        # s, [0.001, 1]: MoCap latency is 5-25 ms; a pose older than this
+                              # on arrival is published untracked (late fusion fails beyond)
     server: ""                # robot: "<MoCap PC ip>:1510" (Motive's command port)
   ec:                         # eddy-current instrument
     device: /dev/ttyUSB2

@@ -79,7 +79,7 @@ class Fault:
     duration_s: float = SUSTAINED_S
     reasons: tuple[str, ...] = ()  # outcomes that name it ("aborted: <reason>"; "x:" a prefix)
     ride_through: bool = False  # must complete
-    motor_cut: str = ""  # why a controlled landing is impossible, when it is
+    motor_cut: str = ""  # why a controlled landing is impossible, when it is (not judged)
     log_cut: bool = False  # the fault is the log's: it reads to the failure, not to the end
 
     def scenario_faults(self, t0: float) -> list[dict]:
@@ -93,7 +93,7 @@ class Fault:
 
 _LINK_REASONS = {
     "imu": ("tk3 link lost", "estimator unhealthy"),
-    "mocap": ("mocap lost", "estimator unhealthy"),
+    "mocap": ("mocap lost", "end-effector mocap lost", "estimator unhealthy"),
     "ec": ("EC instrument lost", "no contact", "contact lost"),
     "motors": ("motor lost", "tk3 link lost", "estimator unhealthy"),
     "servos": ("arm fault",),
@@ -107,12 +107,23 @@ IMU_CUT = (
 )
 
 
+FIVE_ROTORS = (
+    "no controlled landing on five rotors: with any one rotor at zero thrust, the other five "
+    "cannot hold the static wrench at the hover pose (A[:, others] u = g(q) has no solution "
+    "with u in [15^2, 75^2] (rev/s)^2 at any roll and pitch within 30 deg: a linear program on "
+    "flightstack.model for each of the six), so the vehicle comes down as it can; the "
+    "touchdown is not judged, the clearance and the outcome are"
+)
+
+
 def catalogue() -> list[Fault]:
     out: list[Fault] = []
     parts = [("imu", 0, "imu"), ("mocap", 0, "mocap_othex"), ("mocap", 1, "mocap_ee"),
              ("ec", 0, "ec"), ("motors", 0, "motors"), ("servos", 1, "servos")]  # fmt: skip
     for device, index, label in parts:
         for kind in KINDS:
+            if label == "mocap_ee" and kind in ("delayed", "garbage"):
+                continue  # they act on the whole stream: the rows of mocap_othex
             mag = {"noisy": NOISY[device], "delayed": DELAY_S, "garbage": 1.0}.get(kind, 0.0)
             cut = device == "imu" and kind == "off"
             out.append(
@@ -127,8 +138,10 @@ def catalogue() -> list[Fault]:
                     motor_cut=IMU_CUT if cut else "",
                 )
             )  # fmt: skip
-    out.append(Fault("motor_stall", "motors", "stall", 0, reasons=("motor lost",)))
-    out.append(Fault("rotor_lost", "motors", "thrust_loss", 2, 1.0, reasons=("motor lost",)))
+    out.append(Fault("motor_stall", "motors", "stall", 0, reasons=("motor lost",),
+                     motor_cut=FIVE_ROTORS))  # fmt: skip
+    out.append(Fault("rotor_lost", "motors", "thrust_loss", 2, 1.0, reasons=("motor lost",),
+                     motor_cut=FIVE_ROTORS))  # fmt: skip
     out.append(Fault("servo_stall", "servos", "stall", 1, reasons=("arm fault",)))
     out.append(Fault("gcs_abort", reasons=("operator abort",)))
     out.append(Fault("log_write_failure", reasons=("log write failed",), log_cut=True))
@@ -394,7 +407,7 @@ def render(rows: list[Row], header: dict) -> str:
             f"{'yes' if r.passed else 'NO: ' + '; '.join(r.why)} |"
         )
     cuts = {f.name: f.motor_cut for f in catalogue() if f.motor_cut}
-    lines += ["", "Motor cut by design (touchdown not judged):", ""]
+    lines += ["", "No controlled landing possible (touchdown not judged):", ""]
     lines += [f"- `{k}`: {v}" for k, v in cuts.items()]
     lines += ["", "Not in the matrix:", ""]
     lines += [f"- {k}: {v}" for k, v in NOT_IN_MATRIX.items()]
@@ -415,7 +428,11 @@ def write_report(out: Path, judged: list[Row], header: dict) -> str:
 def rejudge(out: Path, argv: list[str] | None) -> int:
     doc = json.loads((out / "fault_matrix.json").read_text())
     by_name = {f.name: f for f in catalogue()}
-    ran = [r for r in doc["rows"] if (Path(r["run_dir"]) / "metrics.json").exists()]
+    ran = [
+        r
+        for r in doc["rows"]
+        if (Path(r["run_dir"]) / "metrics.json").exists() and r["fault"] in by_name
+    ]  # (a fault no longer in the catalogue is left out too)
     judged = [
         judge(Row(r["fault"], r["phase"], r["seed"], r["run_dir"], r["t_fault_s"]),
               by_name[r["fault"]], read_flight(Path(r["run_dir"])))

@@ -87,6 +87,7 @@ class MocapSection:
     stuck_frames: int = param(
         "frames", 2, 1000, "a pose repeated bit for bit this many frames: untracked (frozen)"
     )
+    max_latency_s: float = param("s", 0.001, 1, "a pose older than this on arrival: untracked")
     server: str = param(
         "-",
         doc="'ip:port' of the NatNet server's command port: a connect request is sent there at "

@@ -7,9 +7,14 @@ markers; rigid bodies (id, position, quaternion ``qx qy qz qw``, mean marker err
 bit 0 = tracking valid); skeletons; labeled markers; force plates; devices; timecode; f64
 timestamp; u64 mid-exposure, data-received and transmit stamps; params; an optional end tag.
 
-Capture time on the host clock = arrival − (transmit − mid-exposure) / ``clock_hz``: the
-server's own latency figure, so no clock synchronisation with the MoCap PC is needed (the
-network delay on a LAN or loopback is neglected).
+Capture time on the host clock = arrival − (transmit − mid-exposure) / ``clock_hz`` − the
+transport delay: the server's own latency figure, plus what the network (or a stalled link)
+added on top of the smallest delay seen. The latter comes from a passive clock on the
+transmit stamps, as for the tk3 board: ``arrival − transmit`` is the clocks' offset plus the
+transport delay, its running minimum (relaxed by ``DRIFT_ALLOWANCE`` per second for the
+clocks' drift) the offset plus the smallest delay; a jump above it is a delay the stamps alone
+would hide (the poses would look fresh while they are 0.2 s old). A server restart, or a
+jump beyond ``TRANSPORT_RESET_S`` (a clock step, not a delay), starts the minimum afresh.
 
 Drops, counted by cause: ``malformed`` (anything that does not parse to the exact size),
 ``other_messages`` (not a frame of data), ``duplicates`` and ``reordered`` (frame number not
@@ -40,6 +45,10 @@ _BODY = struct.Struct("<i3f4ffh")
 _SUFFIX = struct.Struct("<IIdQQQh")
 _MAX_COUNT = 10000
 REORDER_WINDOW = 100  # frames further behind mean the server restarted
+
+
+DRIFT_ALLOWANCE = 1e-3  # s per s the transport minimum relaxes (the two clocks' drift)
+TRANSPORT_RESET_S = 10.0  # a transport delay above this is a clock step: start afresh
 
 
 class NatNetError(Exception):
@@ -153,6 +162,9 @@ class NatNetClient:
         self._poller = select.poll()
         self._poller.register(self._sock, select.POLLIN)
         self._last_frame: int | None = None
+        self._transit_min_s = math.inf  # running min of arrival - transmit stamp
+        self._transit_t_s = 0.0  # when it was last updated
+        self.transport_s = 0.0  # the last frame's delay above the smallest seen
         self.datagrams = 0
         self.frames = 0
         self.malformed = 0
@@ -163,6 +175,15 @@ class NatNetClient:
         self.bad_poses = 0
         self.restarts = 0
         self.server_info: bytes = b""
+
+    def _transport(self, now_s: float, transmit_s: float) -> float:
+        transit = now_s - transmit_s
+        relaxed = self._transit_min_s + DRIFT_ALLOWANCE * max(0.0, now_s - self._transit_t_s)
+        if transit - relaxed > TRANSPORT_RESET_S:
+            relaxed = math.inf  # a clock step
+        self._transit_min_s = min(transit, relaxed)
+        self._transit_t_s = now_s
+        return transit - self._transit_min_s
 
     @property
     def address(self) -> tuple[str, int]:
@@ -214,10 +235,12 @@ class NatNetClient:
                 return
             if behind > REORDER_WINDOW:
                 self.restarts += 1  # the server restarted its frame count
+                self._transit_min_s = math.inf
         self._last_frame = frame.frame_number
         self.frames += 1
         latency_s = (frame.stamp_transmit - frame.stamp_exposure) / self.config.clock_hz
-        t_capture_s = now_s - max(0.0, latency_s)
+        self.transport_s = self._transport(now_s, frame.stamp_transmit / self.config.clock_hz)
+        t_capture_s = now_s - max(0.0, latency_s) - self.transport_s
         for body_id, p, q, err, valid in frame.bodies:
             name = self._names.get(body_id)
             if name is None:

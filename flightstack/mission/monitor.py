@@ -69,6 +69,7 @@ class Measured:
     overrun_ratio: float  # of the executive's ticks over the last report period
     log_failed: bool = False  # the flight log's writer has failed (final)
     motor_fault: str = ""  # the flight sequence's report of a motor lost in the air
+    mocap_ee_age_s: float = 0.0  # of the last tracked end-effector MoCap frame
 
 
 @dataclass(frozen=True)
@@ -113,6 +114,9 @@ class FaultMonitor:
         c = self.cfg
         # The ages carry their own persistence; the flags need a timer.
         self._raise_if("mocap lost", m.mocap_age_s > c.mocap_lost_s)
+        # the end-effector's body: without it the tip is the arm's kinematics alone, and the
+        # contact went in the fault matrix (the mission said "no contact", 10 s later)
+        self._raise_if("end-effector mocap lost", m.mocap_ee_age_s > c.mocap_lost_s)
         self._raise_if("tk3 link lost", m.imu_age_s > c.tk3_lost_s)
         self._raise_if("EC instrument lost", m.ec_age_s > c.ec_lost_s)
         self._persist(m.t_s, "estimator unhealthy", not m.state_healthy, c.estimator_unhealthy_s)

@@ -109,6 +109,7 @@ class MissionTask(Task):
         "arm/state",
         "imu",
         "mocap/othex",
+        "mocap/ee",
         "ec/raw",
         "battery",
     )
@@ -175,6 +176,7 @@ class MissionTask(Task):
         self._flying: Trajectory | None = None  # the trajectory last handed to the flight task
         self._plan_offset: float | None = None  # t in _flying - t in the plan, plan parts only
         self._mocap_t = -INF  # capture time of the last tracked vehicle MoCap
+        self._mocap_ee_t = -INF  # ... and of the end-effector's
         self._exec_last: tuple[int, int] | None = None
         self._imu_last: tuple[int, int] | None = None  # (seq, messages published)
         self._requests: list[Operator] = []
@@ -190,6 +192,7 @@ class MissionTask(Task):
             "arm": bus.latest("arm/state", ArmState),
             "imu": bus.latest("imu", Imu),
             "mocap": bus.latest("mocap/othex", MocapPose),
+            "mocap_ee": bus.latest("mocap/ee", MocapPose),
             "ec_raw": bus.latest("ec/raw", EcRaw),
             "battery": bus.latest("battery", Battery),
         }
@@ -314,6 +317,9 @@ class MissionTask(Task):
         mc = s["mocap"].get()
         if mc is not None and mc.tracked:
             self._mocap_t = max(self._mocap_t, mc.t_sample_s)
+        me = s["mocap_ee"].get()
+        if me is not None and me.tracked:
+            self._mocap_ee_t = max(self._mocap_ee_t, me.t_sample_s)
         st, arm, imu, raw = s["state"].get(), s["arm"].get(), s["imu"].get(), s["ec_raw"].get()
         bat = s["battery"].get()
         ex = self.sub_exec.get()
@@ -334,6 +340,7 @@ class MissionTask(Task):
         return Measured(
             t_s=t_s,
             mocap_age_s=t_s - self._mocap_t,
+            mocap_ee_age_s=t_s - self._mocap_ee_t,
             state_healthy=bool(is_fresh(st, t_s, self.stale_s) and st.healthy),
             imu_age_s=self._imu_gap_s(t_s, imu, counts["imu"]),
             arm_age_s=t_s - arm.t_sample_s if arm is not None else INF,

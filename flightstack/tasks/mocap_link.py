@@ -4,7 +4,10 @@ A body whose pose repeats bit for bit in ``links.mocap.stuck_frames`` consecutiv
 published untracked (and counted in ``health`` errors) until it moves: a real body's measured
 pose always carries the cameras' noise, so a frozen one is a solver or a link that stopped
 updating while still reporting it tracked (seen in the fault matrix: the vehicle drifted into
-the pipe on a frozen pose before the estimator noticed, 4 s later)."""
+the pipe on a frozen pose before the estimator noticed, 4 s later). So is a pose that arrives
+more than ``links.mocap.max_latency_s`` after its capture: the estimator fuses it as a late
+measurement, badly beyond a few tens of ms (0.2 s of added latency drove the vehicle into the
+pipe in the fault matrix, the estimator unhealthy only 3.5 s later)."""
 
 from __future__ import annotations
 
@@ -50,6 +53,8 @@ class MocapLinkTask(Task):
         self._last_pose: dict[str, tuple] = {}
         self._repeats = dict.fromkeys(self.bodies, 0)
         self.stuck = 0  # frames published untracked because their pose was frozen
+        self.max_latency_s = links.mocap.max_latency_s
+        self.late = 0  # ... because they arrived later than max_latency_s after capture
 
     def setup(self, bus: TaskBus) -> None:
         self.pubs = {b: bus.publisher(f"mocap/{b}", MocapPose) for b in self.bodies}
@@ -60,7 +65,9 @@ class MocapLinkTask(Task):
             pub = self.pubs.get(p.name)
             if pub is None:
                 continue
-            tracked = p.tracking_valid and not self._frozen(p)
+            late = t_s - p.t_capture_s > self.max_latency_s
+            self.late += late
+            tracked = p.tracking_valid and not self._frozen(p) and not late
             pub.publish(
                 MocapPose(
                     t_s,
@@ -103,7 +110,7 @@ class MocapLinkTask(Task):
                 level=ComponentHealth.FAILED if silent else ComponentHealth.OK,
                 flags=sum(1 << i for i, b in enumerate(self.bodies) if b in silent),
                 rate_hz=min(rates.values()) if rates else 0.0,
-                errors=c.get("malformed", 0) + c.get("bad_poses", 0) + self.stuck,
+                errors=c.get("malformed", 0) + c.get("bad_poses", 0) + self.stuck + self.late,
                 text=("silent: " + ",".join(silent)) if silent else "ok",
             )
         )

@@ -15,7 +15,8 @@ from flightstack.tasks.mocap_link import make_mocap
 
 def section(**kw) -> MocapSection:
     base = dict(host="127.0.0.1", port=0, clock_hz=1e6, bodies={"othex": MocapBody(1)},
-                allow_lan=False, stuck_frames=5, server="")  # fmt: skip
+                allow_lan=False, stuck_frames=5, max_latency_s=0.1,
+                server="")  # fmt: skip
     base.update(kw)
     return MocapSection(**base)
 

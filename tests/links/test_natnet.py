@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from firmware_sim.devices.natnet import NatNetConfig, NatNetServer, NatNetUdpServer
 from flightstack.drivers.natnet import (
+    DRIFT_ALLOWANCE,
     NatNetClient,
     NatNetClientConfig,
     NatNetError,
@@ -180,3 +181,26 @@ def _closed_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def test_a_delay_added_on_the_way_makes_the_poses_older_not_fresh() -> None:
+    """The server's latency field cannot show a delay after transmission (a stalled link, a
+    congested network): the transmit stamps against the arrivals do."""
+    server = NatNetServer(NatNetConfig(rate_hz=100.0, latency_s=0.004))
+    server.set_body_pose("othex", (1.0, 2.0, 3.0), (1.0, 0.0, 0.0, 0.0))
+    client = NatNetClient(NatNetClientConfig(port=0, bodies=((1, "othex"),)))
+    offset = 5000.0  # the host's clock against the server's: any
+    poses, arrivals = [], []
+    for k in range(1, 200):  # 1 s with a steady 3 ms transport delay, then 0.2 s more
+        t_sent = k * 0.01
+        arrivals.append(offset + t_sent + 0.003 + (0.2 if k >= 100 else 0.0))
+        client._handle(server.frame(t_sent), arrivals[-1], poses)
+    age = [a - p.t_capture_s for a, p in zip(arrivals, poses, strict=True)]
+    # steady: the server's 4 ms (the smallest transport delay is taken as the clocks' offset)
+    assert max(abs(a - 0.004) for a in age[:99]) < 1e-6
+    # delayed: 0.2 s older than the latency field alone says (less what the minimum relaxes
+    # for the clocks' drift, DRIFT_ALLOWANCE per second)
+    for a, t in zip(age[99:], arrivals[99:], strict=True):
+        assert abs(a - (0.204 - DRIFT_ALLOWANCE * (t - arrivals[98]))) < 1e-6, t
+    assert abs(client.transport_s - 0.2) < 2e-3
+    client.close()

@@ -86,7 +86,9 @@ def test_a_short_burst_must_be_ridden_through() -> None:
 
 def test_the_catalogue_holds_every_fault_kind_on_every_device() -> None:
     names = {f.name for f in fm.catalogue()}
-    for dev in ("imu", "mocap_othex", "mocap_ee", "ec", "motors", "servos"):
+    for dev in ("imu", "mocap_othex", "ec", "motors", "servos"):
         for kind in fm.KINDS:
             assert f"{dev}_{kind}" in names
+    # delayed and garbage act on the whole MoCap stream: the vehicle body's rows cover both
+    assert {f"mocap_ee_{k}" for k in ("off", "stuck", "noisy")} <= names
     assert {"motor_stall", "rotor_lost", "servo_stall", "gcs_abort", "log_write_failure"} <= names
