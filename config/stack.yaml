@@ -398,6 +398,8 @@ mission:
     ec_lost_s: 0.3            # 60 EC samples
     battery_low_v: 14.0       # 4S pack: 3.5 V per cell under load
     battery_low_s: 2.0
+    motor_telemetry_s: 1.0    # s, (0, 60]: a motor's M stream below 80 % of its rate this long:
+                              # land (it may have stopped; the tk3 link reports, never cuts)
     overrun_ratio_max: 0.2    # a fifth of the base periods missed (the executive fell
     overrun_sustained_s: 2.0  # behind its clock) for 2 s. A task over its budget in an
                               # on-time tick is counted in health, not a failsafe

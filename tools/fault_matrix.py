@@ -95,7 +95,7 @@ _LINK_REASONS = {
     "imu": ("tk3 link lost", "estimator unhealthy"),
     "mocap": ("mocap lost", "end-effector mocap lost", "estimator unhealthy"),
     "ec": ("EC instrument lost", "no contact", "contact lost"),
-    "motors": ("motor lost", "tk3 link lost", "estimator unhealthy"),
+    "motors": ("motor lost", "motor telemetry lost", "tk3 link lost", "estimator unhealthy"),
     "servos": ("arm fault",),
 }
 IMU_CUT = (

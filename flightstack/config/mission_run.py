@@ -50,6 +50,9 @@ class FailsafeConfig:
     ec_lost_s: float = positive("s", 5.0, "no EC sample for this long: the instrument is lost")
     battery_low_v: float = param("V", 0.0, 60.0, "battery below this (for battery_low_s): land")
     battery_low_s: float = positive("s", 60.0, "see battery_low_v (load transients are shorter)")
+    motor_telemetry_s: float = positive(
+        "s", 60.0, "a motor's telemetry below its rate this long: land (it may have stopped)"
+    )
     overrun_ratio_max: float = param(
         "-", 0.0, 1.0, "executive ticks late (slips) above this fraction ...", lo_open=True
     )

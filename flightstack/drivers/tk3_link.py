@@ -229,6 +229,12 @@ class Tk3Link:
                 self.device = msg.text
             batch.text.append(msg)
 
+    def low_motor_streams(self) -> list[int]:
+        """The motors (1-based) whose M stream measured below the sequencer's rate ratio in its
+        last window (its telemetry is missing: nothing tells whether it still spins)."""
+        floor = self.sequencer.config.min_rate_ratio * self.config.motor_rate_hz
+        return [i + 1 for i, r in enumerate(self._state.motor_rate_hz) if r < floor]
+
     def set_desired(self, velocities_hz: list[float], now_s: float) -> None:
         """Latest desired propeller speeds (signed rev/s), motor 1 first."""
         self._desired_hz[: len(velocities_hz)] = velocities_hz

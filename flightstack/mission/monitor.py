@@ -70,6 +70,7 @@ class Measured:
     log_failed: bool = False  # the flight log's writer has failed (final)
     motor_fault: str = ""  # the flight sequence's report of a motor lost in the air
     mocap_ee_age_s: float = 0.0  # of the last tracked end-effector MoCap frame
+    motor_stream_low: bool = False  # a motor's telemetry below its rate (tk3 health flag)
 
 
 @dataclass(frozen=True)
@@ -82,6 +83,7 @@ class LogReport:
 
 
 LOG_WRITE_ERROR, LOG_LOW_SPACE = 4, 8  # flags of tasks.logger (this layer does not import it)
+TK3_MOTOR_STREAM_LOW = 4  # flag of tasks.fc_link's tk3 health: a motor's M stream is low
 FAILED = 2
 
 
@@ -129,6 +131,8 @@ class FaultMonitor:
         # a motor lost in the air (the board cut it; the flight sequence already judged it
         # over several frames, drivers/tk3_judge.py): land on the others at once
         self._raise_if("motor lost", bool(m.motor_fault))
+        # a motor whose telemetry is gone may have stopped: nobody can tell; land
+        self._persist(m.t_s, "motor telemetry lost", m.motor_stream_low, c.motor_telemetry_s)
         # the log is dead for the rest of the flight (writer.py): no persistence to wait for
         self._raise_if("log write failed", m.log_failed and c.log_failure == "land")
         return tuple(self.active)

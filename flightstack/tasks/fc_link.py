@@ -207,6 +207,9 @@ def _through_first_imu(frames: deque[bytes]) -> int:
     return 0
 
 
+MOTOR_STREAM_LOW = 4  # tk3 health flag: a motor's M stream below the sequencer's rate ratio
+
+
 class FcRxTask(Task):
     """Publishes what the board sends: ``imu``, ``motors/state``, ``battery``, ``health``."""
 
@@ -277,12 +280,17 @@ class FcRxTask(Task):
         silent = t_s - self._last_data_s > self.silent_after_s
         failed = seq.phase is Phase.FAILED or silent
         text = "silent" if silent else f"{seq.phase.value}: {seq.failure or 'ok'}"
+        low = link.low_motor_streams()
+        if low and not silent:
+            text = f"{text}; motor stream low: {','.join(map(str, low))}"
         return ComponentHealth(
             t_s,
             t_s,
             component="tk3",
             level=ComponentHealth.FAILED if failed else ComponentHealth.OK,
-            flags=int(silent) | (int(seq.phase is Phase.FAILED) << 1),
+            flags=int(silent)
+            | (int(seq.phase is Phase.FAILED) << 1)
+            | (MOTOR_STREAM_LOW * bool(low)),
             rate_hz=link.imu_rate.update(t_s) if not silent else 0.0,
             errors=link.parser.dropped + link.judge.dropped,
             text=text[:64],

@@ -64,6 +64,7 @@ from ..mission.machine import (
 )
 from ..mission.maneuvers import Generators, reapproach, retreat, transfer
 from ..mission.monitor import (
+    TK3_MOTOR_STREAM_LOW,
     FaultMonitor,
     LinkRates,
     LogReport,
@@ -139,6 +140,7 @@ class MissionTask(Task):
         super().__init__(timing, name)
         self.log_expected = log_expected
         self._log: LogReport | None = None  # the logger's last report
+        self._motor_stream_low = False  # the tk3 link's last report: a motor's M stream low
         self._log_warned = False
         self.worker = worker if worker is not None else Worker("mission")
         self.lockstep = lockstep
@@ -337,6 +339,8 @@ class MissionTask(Task):
         for h in self.q_health.drain():
             if h.component == "logger":
                 self._log = LogReport(h.level, h.flags, h.text)
+            elif h.component == "tk3":
+                self._motor_stream_low = bool(h.flags & TK3_MOTOR_STREAM_LOW)
         return Measured(
             t_s=t_s,
             mocap_age_s=t_s - self._mocap_t,
@@ -350,6 +354,7 @@ class MissionTask(Task):
             overrun_ratio=self._overrun_ratio,
             log_failed=log_failed(self._log),
             motor_fault=self.flight.seq.motor_fault,
+            motor_stream_low=self._motor_stream_low,
         )
 
     def _imu_gap_s(self, t_s: float, imu: Imu | None, published: int) -> float:

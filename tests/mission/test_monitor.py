@@ -31,7 +31,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 CFG = FailsafeConfig(
     mocap_lost_s=0.3, estimator_unhealthy_s=0.1, tk3_lost_s=0.05, arm_lost_s=0.3,
-    ec_lost_s=0.3, battery_low_v=14.0, battery_low_s=2.0, overrun_ratio_max=0.2,
+    ec_lost_s=0.3, battery_low_v=14.0, battery_low_s=2.0, motor_telemetry_s=1.0,
+    overrun_ratio_max=0.2,
     overrun_sustained_s=2.0, retreat_m=0.1, retreat_hold_s=2.0, backoff_m=0.3,
     near_surface_m=0.15, log_failure="land",
 )  # fmt: skip
@@ -105,6 +106,20 @@ def test_an_unknown_battery_voltage_is_not_low_and_faults_keep_their_order():
     assert m.update(ok(0.0, battery_v=0.0)) == ()
     m.update(ok(1.0, ec_age_s=1.0))
     assert m.update(ok(1.1, mocap_age_s=1.0, ec_age_s=1.0)) == ("EC instrument lost", "mocap lost")
+
+
+def test_a_motor_telemetry_gap_must_last_before_it_lands():
+    m = FaultMonitor(CFG)
+    assert m.update(ok(5.0, motor_stream_low=True)) == ()
+    assert m.update(ok(5.9, motor_stream_low=True)) == ()
+    assert m.update(ok(6.0, motor_stream_low=True)) == ("motor telemetry lost",)
+
+
+def test_the_tk3_flag_is_the_links():
+    from flightstack.mission.monitor import TK3_MOTOR_STREAM_LOW
+    from flightstack.tasks.fc_link import MOTOR_STREAM_LOW
+
+    assert TK3_MOTOR_STREAM_LOW == MOTOR_STREAM_LOW
 
 
 def test_a_motor_lost_in_the_air_is_a_fault_at_once_and_stays():
