@@ -450,6 +450,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="tools/fault_matrix", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     p.add_argument("--seeds", type=int, default=2, help="seeds per fault and phase (default 2)")
+    p.add_argument("--seed-from", type=int, default=0, metavar="K",
+                   help="the first seed is the scenario's plus K (default 0)")  # fmt: skip
     p.add_argument("--phases", default=",".join(PHASES), help=f"of {','.join(PHASES)}")
     p.add_argument("--faults", default="", help=f"comma-separated, of {','.join(names)} (all)")
     p.add_argument("--jobs", type=int, default=2, help="runs at a time (default 2)")
@@ -469,7 +471,7 @@ def main(argv: list[str] | None = None) -> int:
     out = a.out or ROOT / "runs" / time.strftime("faults-%Y%m%d-%H%M%S")
     out.mkdir(parents=True, exist_ok=True)
     base_seed = int(yaml.safe_load(resolved_scenario_text("nominal"))["seed"])
-    seeds = [base_seed + i for i in range(a.seeds)]
+    seeds = [base_seed + a.seed_from + i for i in range(a.seeds)]
 
     # the references: where each phase is, per seed
     ref_jobs, spans = [], {}
