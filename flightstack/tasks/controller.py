@@ -37,7 +37,9 @@ fixed order each cycle, each a bit of :attr:`ControllerTask.flags`:
 3. ``ee`` stale (message, or its MoCap older than the limit): the end-effector position and
    velocity come from the rigid kinematics of the state and the arm (the deflection is lost,
    the loop stays closed).
-4. ``arm/state`` stale or not ``ok``: ``q_arm`` and its rate are taken from the reference.
+4. ``arm/state`` stale, not ``ok`` or with a servo hardware error: ``q_arm`` and its rate are
+   taken from the reference, and the end-effector from the rigid kinematics as in 3 (a
+   faulty arm's measured tip swings with its link: the law holds the vehicle instead).
 
 ``dt`` comes from the tick times, clamped to [0.5, 2] periods.
 
@@ -179,8 +181,12 @@ class ControllerTask(Task):
             flags |= REF_STALE
         if not (is_fresh(ee, t_s, stale_s) and ee.mocap_age_s <= stale_s):
             flags |= EE_STALE
-        if not (is_fresh(arm, t_s, stale_s) and arm.ok):
-            flags |= ARM_STALE
+        if not (is_fresh(arm, t_s, stale_s) and arm.ok and not arm.hw_error.any()):
+            # a servo that errs (overload: torque off) leaves its link hanging: the measured
+            # tip swings with it, and a law on it chases the swing with the vehicle (into the
+            # pipe, in the fault matrix): the tip of the reference's joints on the vehicle's
+            # rigid kinematics, which is a position law on the vehicle
+            flags |= ARM_STALE | EE_STALE
         self._report(t_s, flags)
         dt = self._dt(t_s)
 
