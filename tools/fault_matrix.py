@@ -49,7 +49,9 @@ from flightstack.logging.sitl_log import resolved_scenario_text  # noqa: E402
 RUN_ORDER = ("scan", "push", "detach", "takeoff", "approach", "landing")
 MIN_CLEARANCE_M = 0.05  # the mission's tolerances.min_clearance_m
 MAX_TOUCHDOWN_M_S = 1.0
-PHASE_OFFSET = 0.4  # the fault starts this fraction of the way into its phase
+PHASE_OFFSET = 0.4  # the fault starts this fraction of the way into its phase...
+# ...but for the take-off, whose first half is the motor start on the ground: the climb
+PHASE_OFFSETS = {"takeoff": 0.75}
 BURST_S = 1.0  # a garbage burst: the stack must ride it through
 SUSTAINED_S = 1000.0
 
@@ -441,7 +443,16 @@ def rejudge(out: Path, argv: list[str] | None) -> int:
     if len(ran) < len(doc["rows"]):
         print(f"fault_matrix: {len(doc['rows']) - len(ran)} of {len(doc['rows'])} rows not "
               "run (a matrix stopped early): left out", file=sys.stderr)  # fmt: skip
-    write_report(out, judged, {k: v for k, v in doc.items() if k != "rows"})
+    header = {k: v for k, v in doc.items() if k != "rows"}
+    md = render(judged, header)
+    (out / "fault_matrix.md").write_text(md + "\n")
+    # the json keeps the rows not run (a matrix stopped early can be judged again later)
+    judged_dirs = {r.run_dir: r.__dict__ for r in judged}
+    rows = [judged_dirs.get(r["run_dir"], r) for r in doc["rows"]]
+    (out / "fault_matrix.json").write_text(
+        json.dumps({**header, "rows": rows}, indent=1, default=str)
+    )
+    print(md)
     return 0 if all(r.passed for r in judged) else 1
 
 
@@ -495,7 +506,7 @@ def main(argv: list[str] | None = None) -> int:
         for fault in faults:
             for s in seeds:
                 (t0, t1), ref = spans[s][0][ph], spans[s][1]
-                t_fault = t0 + PHASE_OFFSET * (t1 - t0)
+                t_fault = t0 + PHASE_OFFSETS.get(ph, PHASE_OFFSET) * (t1 - t0)
                 d = out / fault.name / ph / str(s)
                 changes: dict[str, Any] = {}
                 if fault.name == "gcs_abort":
