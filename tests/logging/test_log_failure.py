@@ -55,8 +55,13 @@ def test_the_hook_fails_as_the_kernel_does_and_the_file_ends_at_its_last_flush(t
     w = logger.recorder.writer
     sizes = []
     for _ in range(400):
-        ex.run(max_ticks=100)
-        time.sleep(0.01)
+        ex.run(max_ticks=25)
+        # wait for the writer's next flush (its period is on the wall clock, the ticks are
+        # not): a fixed sleep made the number of flushes before the limit the machine's speed
+        before = w.stats.good_bytes
+        t_end = time.monotonic() + 1.0
+        while w.stats.good_bytes == before and not w.stats.error and time.monotonic() < t_end:
+            time.sleep(0.005)
         sizes.append(w.stats.good_bytes)
         if w.stats.error:
             break

@@ -15,7 +15,8 @@ SECONDS = 2.0
 def record(sitl, seconds: float, before_tick=None):
     bus = sitl.bus
     qs = {t: bus.queue(t, depth=100000) for t in
-          ("imu", "mocap/othex", "mocap/ee", "arm/state", "ec/raw", "motors/state")}  # fmt: skip
+          ("imu", "mocap/othex", "mocap/ee", "arm/state", "ec/raw", "motors/state",
+           "health")}  # fmt: skip
     sitl.ex.start()
     for k in range(round(seconds * 1000)):
         if before_tick is not None:
@@ -29,10 +30,16 @@ def test_links_run_at_their_rates_in_lockstep(sitl_factory):
     got = record(sitl, SECONDS)
     imu = got["imu"]
     seqs = np.array([m.seq for m in imu])
-    assert len(imu) == SECONDS * 1000  # exactly one IMU sample per tick
-    assert np.all(np.diff(seqs) == 1)
+    # exactly one IMU frame per tick reaches the link; the ones the tk3 judge drops are
+    # counted in its health errors (the plant's first samples: the vehicle settling on its
+    # feet, a jump of 12 m/s^2 in a millisecond)
+    dropped = [h.errors for h in got["health"] if h.component == "tk3"][-1]
+    assert dropped <= 3
+    assert len(imu) + dropped == SECONDS * 1000
+    gaps = np.diff(seqs)
+    assert np.all(gaps >= 1) and np.sum(gaps - 1) == dropped
     t = np.array([m.t_sample_s for m in imu])
-    np.testing.assert_allclose(np.diff(t), 1e-3, atol=1e-9)
+    np.testing.assert_allclose(np.diff(t), 1e-3 * gaps, atol=1e-9)
     # at rest on the ground the IMU reads about +g along z
     acc = np.array([m.acc_R for m in imu])
     assert np.mean(acc[:, 2]) == pytest.approx(9.81, abs=0.3)

@@ -94,7 +94,11 @@ def test_a_log_write_failure_in_contact_warns_the_ground_station_and_lands(tmp_p
     # the log is the file up to its last whole flush: readable, and it ends before the failure
     assert f.truth["t_pub_s"][-1] > t_end  # (the truth comes from the simulator)
     log_end = float(f.mission["t_pub_s"][-1])
-    assert t_fail - 1.5 < log_end <= t_fail
+    # what is lost is the last flush period (logging.flush_period_s, 0.5 s) of *wall* time:
+    # in simulated seconds that is the period times the run's real-time factor (1.6 s was
+    # lost at a loaded hour, 1.5 s was the bound): x 1.5 for the factor's swing in the run
+    lost_max_s = 0.5 * f.metrics["rtf"] * 1.5
+    assert t_fail - lost_max_s < log_end <= t_fail, (t_fail - log_end, f.metrics["rtf"])
     # in contact when it failed; then the probe off the surface, never back, and a landing
     tr = f.truth
     k = np.searchsorted(tr["t_pub_s"], t_fail)
