@@ -22,9 +22,10 @@ delayed   every byte the device sends is held ``magnitude`` s (simulated time) m
           order is kept, so what is queued when the fault ends follows at once.
 garbage   each message is corrupted with probability ``min(1, magnitude)``: a random
           bit flipped, 1-8 random bytes inserted, the message truncated, or sent
-          twice; plus random bytes between messages. IMU frames are special (they
-          are the lockstep clock): they keep their framing and sequence number, only
-          their values take bit flips, and junk goes *before* them.
+          twice; plus random bytes between messages. IMU frames keep their framing
+          and sequence number, only their values take bit flips (what a link without
+          a checksum lets through: the host's plausibility judge), and junk goes
+          *before* them.
 ========  ==========================================================================
 
 ``index`` selects the body, motor or servo for ``off``/``stuck``/``noisy``; ``delayed`` and

@@ -1,12 +1,17 @@
-"""Lockstep: the tk3 IMU stream is the clock, the host's ``w`` frame is its tick acknowledgement.
+"""Lockstep: the tk3 IMU stream's schedule is the clock, the host's ``w`` frame its tick
+acknowledgement.
 
 Per tick k: send what the devices have for step k (MoCap datagrams, EC samples, tk3 C/B/M
-frames, and the tk3 ``I`` frame *last*); then wait, serving every link at once from the
-current state, until the host has acknowledged (with one ``w`` or ``q`` frame per ``I`` frame)
-tick k (serial) or tick k-1 (pipelined, below), and only then step and send tick k+1.
-With an IMU period of P µs the plant makes P / 1000 steps per ``I`` frame (whatever the
-board's schedule gives for other periods). While the IMU stream is off (start-up) the plant
-does not move: requests are served at the current time.
+frames, the tk3 ``I`` frame), then the lockstep clock frame ``^K$`` *last*; then wait, serving
+every link at once from the current state, until the host has acknowledged (with one ``w`` or
+``q`` frame per ``K`` frame) tick k (serial) or tick k-1 (pipelined, below), and only then step
+and send tick k+1. A tick is every step whose ``I`` frame is due, whether a fault let it out
+or not: the clock is the simulation's, not a device's, so an IMU that is off, stuck or late
+is flown like any other fault, with the host's clock in step with the plant. ``K`` is
+lockstep's own frame: no real board sends it. With an IMU period of P µs the plant makes
+P / 1000 steps per tick (whatever the board's schedule gives for other periods). While the
+IMU stream is off (start-up, or ``i 0``) the plant does not move: requests are served at
+the current time.
 
 Pipelining (``actuation_delay_ticks`` 1, the default): two ticks in flight. The plant steps
 k+1 and sends tick k+1 as soon as the host has acknowledged tick k-1, while the host
@@ -35,9 +40,6 @@ that request handled at k or k+1: not reproducible (the daemon does so only whil
 stream is off, at start-up, or when a link re-opens after a fault).
 Nothing of tick k+2 is sent before the acknowledgement of tick k, whatever the delay.
 
-Silent ticks: when a fault holds or drops the ``I`` frame, nothing will acknowledge the tick;
-the plant then runs at the wall-clock rate of the IMU stream (commands applied as they come)
-until ``I`` frames flow again. Such stretches are not reproducible byte for byte.
 """
 
 from __future__ import annotations
@@ -46,8 +48,8 @@ import time
 
 from .session import HOST_CLOSED, Session
 
-_RESYNC_S = 0.05  # a silent stretch that fell this far behind the wall clock restarts its pace
 FINAL_ACK_TIMEOUT_S = 1.0
+CLOCK_FRAME = b"^K$"  # lockstep's tick, after the tick's device frames (no real board sends it)
 
 
 class LockstepLoop:
@@ -55,12 +57,11 @@ class LockstepLoop:
 
     def __init__(self, session: Session) -> None:
         self.s = session
-        self.owed = 0  # I frames sent and not yet acknowledged
+        self.owed = 0  # ticks sent and not yet acknowledged
         self.acks = 0
         self.extra_acks = 0  # w frames that acknowledged nothing
-        self.silent_ticks = 0
+        self.imu_withheld = 0  # ticks whose I frame a fault held or dropped
         self._pending = b""  # tk3 bytes after an acknowledgement: handled at the next tick
-        self._pace_deadline: float | None = None
         self.delay_ticks = session.opts.actuation_delay_ticks
         if self.delay_ticks not in (0, 1):
             raise ValueError("actuation_delay_ticks must be 0 or 1")
@@ -69,11 +70,7 @@ class LockstepLoop:
     def run(self) -> None:
         s = self.s
         while s.stop_reason is None:
-            if (
-                self.owed < self.window
-                and self._stream_on()
-                and (self._pace_deadline is None or time.monotonic() >= self._pace_deadline)
-            ):
+            if self.owed < self.window and self._stream_on():
                 if self._advance():
                     self._finish_last_tick()
                     s.stop_reason = s.stop_reason or "duration reached"
@@ -103,17 +100,11 @@ class LockstepLoop:
         s = self.s
         em = s.compute_step()
         t_s = s.plant.t_s
+        if em.imu_made:
+            em = em._replace(tk3=em.tk3 + CLOCK_FRAME)
+            self.owed += 1
+            self.imu_withheld += em.imu_sent == 0
         s.emit(em)
-        self.owed += em.imu_sent
-        if em.imu_made and not em.imu_sent:
-            self.silent_ticks += 1
-            period_s = s.board.stream_period_us("I") * 1e-6
-            now = time.monotonic()
-            d = self._pace_deadline
-            d = now + period_s if d is None or now - d > _RESYNC_S else d + period_s
-            self._pace_deadline = d
-        elif em.imu_sent:
-            self._pace_deadline = None
         if s.duration_reached(t_s):
             return True
         if self._pending:
@@ -122,8 +113,6 @@ class LockstepLoop:
 
     def _serve_once(self, timeout: float | None = None) -> None:
         s = self.s
-        if self._pace_deadline is not None:
-            timeout = max(0.0, self._pace_deadline - time.monotonic())
         ready = s.select(timeout)
         if s.stop_reason is not None:
             return
@@ -169,4 +158,7 @@ class LockstepLoop:
         return False
 
     def summary(self) -> str:
-        return f"acks {self.acks}, extra acks {self.extra_acks}, silent ticks {self.silent_ticks}"
+        return (
+            f"acks {self.acks}, extra acks {self.extra_acks}, "
+            f"ticks without an IMU frame {self.imu_withheld}"
+        )

@@ -33,6 +33,7 @@ EMERGENCY = 0x80
 # exact body lengths (type byte included) of the fixed-size board messages
 LENGTHS = {0x49: 14, 0x43: 8, 0x4D: 9, 0x42: 4}  # I C M B
 TEXT_TYPES = frozenset(b"?NAE")
+LOCKSTEP_CLOCK = b"K"  # lockstep SITL's tick, after each tick's frames; no real board sends it
 
 _IMU = struct.Struct(">xB6h")
 _MAG = struct.Struct(">xB3h")
@@ -401,6 +402,8 @@ class Tk3Parser:
         return bytes(out)
 
     def _accept(self, body: bytes) -> bool:
+        if body == LOCKSTEP_CLOCK:
+            return True  # lockstep's, not the board's: tasks/fc_link.py takes it
         size = len(body)
         kind = body[0] if size else -1
         if LENGTHS.get(kind) != size:  # not a stream frame of its exact length

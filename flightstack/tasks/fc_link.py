@@ -4,9 +4,10 @@ Two tasks share one :class:`FcLink`: ``fc_rx`` runs first in the tick (parse, st
 ``imu``, ``motors/state``, ``battery``) and ``fc_tx`` runs last (the ``w`` command from this
 tick's ``motors/cmd``, and the start/ramp/stop sequencer), so a command leaves in the tick it
 was computed in. In lockstep SITL the link is also the clock: :meth:`FcLink.wait_for_tick`
-blocks until the board's next ``I`` frame (and takes the frames up to it: one ``I`` frame per
-tick), and ``fc_tx`` writes exactly one ``w`` per tick (all zero while the motors are
-stopped, which the board ignores) as the acknowledgement that lets the simulator step.
+blocks until the simulator's next lockstep clock frame ``K`` (and takes the frames before it:
+one tick, its ``I`` frame among them unless a fault withheld it), and ``fc_tx`` writes exactly
+one ``w`` per tick (all zero while the motors are stopped, which the board ignores) as the
+acknowledgement that lets the simulator step.
 
 Pipelined lockstep (``links.tk3.lockstep_pipelined``, the simulator's default): the simulator
 sends tick k+1 once tick k-1 is acknowledged, and steps while the stack computes tick k. So
@@ -38,7 +39,7 @@ HEALTH_PERIOD_S = 0.1
 
 
 class LockstepTimeout(RuntimeError):
-    """The simulator stopped sending IMU frames (it ended, or died)."""
+    """The simulator stopped sending its lockstep ticks (it ended, or died)."""
 
 
 class FcLink:
@@ -141,17 +142,19 @@ class FcLink:
     # ---- lockstep clock ---------------------------------------------------------------------
 
     def wait_for_tick(self, k: int) -> float:
-        """Block until the IMU frame of the next tick has arrived; its time is the tick's."""
+        """Block until the next tick's clock frame has arrived (lockstep SITL sends ``K`` after
+        each tick's device frames, the ``I`` frame among them unless a fault withheld it);
+        the tick's time is its count times the IMU period."""
         t_expected = self._n_imu * self.imu_period_s
         deadline = time.monotonic() + self.section.lockstep_timeout_s
         # select, then read: in serial lockstep the frame of the next tick is usually still
         # on its way when the tick ends, and a read that finds nothing costs as much as the
         # select (a pty system call is ~15 us of CPU here), so the select comes first.
         frames = self._frames
-        if self.pipelined and not _through_first_imu(frames):
+        if self.pipelined and not _through_first_clock(frames):
             # pipelined, the simulator usually sent this tick during the last one: read first
             self._read_frames(t_expected)
-        while (n := _through_first_imu(frames)) == 0:
+        while (n := _through_first_clock(frames)) == 0:
             if not self.link.port.is_open:  # in lockstep a hang-up is the simulator's end
                 raise LockstepTimeout(f"the simulator closed {self.section.device}")
             left = deadline - time.monotonic()
@@ -163,7 +166,7 @@ class FcLink:
                     else ""
                 )
                 raise LockstepTimeout(
-                    f"no IMU frame from {self.section.device} "
+                    f"no lockstep tick (K frame) from {self.section.device} "
                     f"for {self.section.lockstep_timeout_s} s{hint}"
                 )
             try:
@@ -171,9 +174,10 @@ class FcLink:
             except (OSError, ValueError):  # closed under us: the next read tells
                 time.sleep(0.001)
             self._read_frames(t_expected)
-        # the frames of this tick: those up to and including its I frame (a pipelined
-        # simulator may already have sent the next tick's behind it)
-        self._merge(self.link.dispatch([frames.popleft() for _ in range(n)], t_expected))
+        # the frames of this tick: those before its clock frame (a pipelined simulator may
+        # already have sent the next tick's behind it); the clock frame itself is lockstep's
+        bodies = [frames.popleft() for _ in range(n)]
+        self._merge(self.link.dispatch(bodies[:-1], t_expected))
         self._n_imu += 1
         return t_expected
 
@@ -196,13 +200,14 @@ class FcLink:
         return out if out is not None else Tk3Batch()
 
 
-_STREAM_KINDS = frozenset(b"IMBC")  # the board's stream frames (the rest: text answers)
+_STREAM_KINDS = frozenset(b"IMBCK")  # the board's stream frames and lockstep's clock (K)
+_CLOCK = tk3.LOCKSTEP_CLOCK
 
 
-def _through_first_imu(frames: deque[bytes]) -> int:
-    """How many frames up to and including the first ``I`` frame (0: none yet)."""
+def _through_first_clock(frames: deque[bytes]) -> int:
+    """How many frames up to and including the first lockstep clock frame (0: none yet)."""
     for i, body in enumerate(frames):
-        if body[0] == 0x49:
+        if body == _CLOCK:
             return i + 1
     return 0
 

@@ -30,7 +30,8 @@ class _Identifies:
 
 
 def _imu(seq: int) -> bytes:
-    return tk3.frame(struct.pack(">cB6h", b"I", seq, 0, 0, 9807, seq, 0, 0))
+    """A tick as the lockstep simulator sends it: the I frame, then the clock frame."""
+    return tk3.frame(struct.pack(">cB6h", b"I", seq, 0, 0, 9807, seq, 0, 0)) + b"^K$"
 
 
 def _motor(seq: int, motor_id: int) -> bytes:

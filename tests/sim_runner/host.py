@@ -207,19 +207,27 @@ class Tk3Host:
             self.frames += self.deframer.feed(self.ser.read(self.ser.in_waiting))
         return list(self.frames)
 
+    def read_tick(self) -> list[bytes]:
+        """Lockstep: the frames of the next tick, those up to the clock frame ``K`` (not
+        returned); the tick's ``I`` frame, when a fault lets it out, is the last of them."""
+        return self._read_until(lambda f: f == b"K", keep=False)
+
     def read_until_imu(self) -> list[bytes]:
-        """Frames up to and including the next I frame."""
+        """Real time (no clock frames): the frames up to and including the next I frame."""
+        return self._read_until(lambda f: f[:1] == b"I" and len(f) == 14, keep=True)
+
+    def _read_until(self, last, keep: bool) -> list[bytes]:
         got = []
         while True:
             frames = self.frames
             while frames:
                 f = frames.pop(0)
+                if last(f):
+                    return [*got, f] if keep else got
                 got.append(f)
-                if f[:1] == b"I" and len(f) == 14:  # a garbled frame is not an IMU sample
-                    return got
             data = self.ser.read(max(1, self.ser.in_waiting))
             if not data:
-                raise TimeoutError(f"no I frame; got {got!r}")
+                raise TimeoutError(f"no end of tick; got {got!r}")
             self.frames = self.deframer.feed(data)
 
     def close(self) -> None:
@@ -231,8 +239,8 @@ class Tk3Host:
 class Host:
     """Every link of a running simulator, driven tick by tick like a lockstep host.
 
-    ``tick()`` reads tk3 up to the next ``I`` frame, then whatever the EC and MoCap links
-    hold (all of it was sent before that ``I`` frame); ``ack()`` sends the tick's ``w``.
+    ``tick()`` reads tk3 up to the next clock frame ``K``, then whatever the EC and MoCap links
+    hold (all of it was sent before that ``K`` frame); ``ack()`` sends the tick's ``w``.
     Against a pipelined simulator (the default, firmware_sim/runner/lockstep.py) the host
     keeps to its contract as the daemon does: from the first ``tick()`` on, what it sends on
     tk3 in a tick (its ``w`` included) leaves in the next ``tick()``, once that tick's device
@@ -281,7 +289,7 @@ class Host:
                 return out
 
     def tick(self) -> tuple[list[bytes], list, list[bytes]]:
-        frames = self.tk3.read_until_imu()
+        frames = self.tk3.read_tick()
         got = frames, self.ec_read(), self.mocap_read()
         if self.pipelined:
             self.tk3.release()

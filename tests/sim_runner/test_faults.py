@@ -34,20 +34,24 @@ def test_device_faults_in_lockstep(start_sim, tmp_path) -> None:
     host.ec_command(b"G", struct.pack("<H", 0))
     host.ec_wait(b"K")
     host.start_streams(motor_us=1000)  # M frames every tick: the garbage has work to do
-    seqs, ec, mocap, n_motor_ok = [], [], [], 0
-    while len(seqs) < 950:  # 1000 ticks, 50 of them silent (IMU off)
+    seqs, ec, mocap, n_motor_ok, no_imu = [], [], [], 0, 0
+    for _ in range(1000):  # 1000 ticks (the clock is lockstep's), 50 of them without IMU
         frames, samples, datagrams = host.tick()
-        imu = frames[-1]
-        assert imu[:1] == b"I" and len(imu) == 14  # the clock survives the garbage
-        assert sum(f[:1] == b"I" and len(f) == 14 for f in frames) == 1
-        seqs.append(imu[1])
+        imu = [f for f in frames if f[:1] == b"I" and len(f) == 14]
+        assert len(imu) <= 1  # the IMU frames keep their framing under garbage
+        if imu:
+            assert frames[-1] == imu[0]  # the I frame last, just before the clock
+            seqs.append(imu[0][1])
+        else:
+            no_imu += 1
         n_motor_ok += sum(f[:1] == b"M" and len(f) == 9 for f in frames)
         ec += [struct.unpack("<Iff", payload[:12]) for kind, _, payload in samples]
         mocap += [natnet_frame(d) for d in datagrams]
         host.ack()
     host.close()
     assert sim.wait(10) == 0
-    assert "silent ticks 50" in sim.stderr()
+    assert no_imu == 50
+    assert "ticks without an IMU frame 50" in sim.stderr()
 
     gaps = [(b - a) % 256 for a, b in itertools.pairwise(seqs)]
     assert gaps.count(1) == len(gaps) - 1 and gaps.count(51) == 1  # 50 IMU frames lost

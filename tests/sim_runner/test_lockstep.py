@@ -68,7 +68,8 @@ def test_lockstep_links_against_a_host(start_sim) -> None:
         if n == HOLD_AT:  # the host dawdles: the plant sends the next tick, then waits
             time.sleep(0.15)
             ahead = host.tk3.peek()
-            assert sum(f[:1] == b"I" for f in ahead) == 1 and ahead[-1][:1] == b"I"
+            assert sum(f[:1] == b"I" for f in ahead) == 1 and ahead[-2:][0][:1] == b"I"
+            assert ahead[-1] == b"K"  # the tick's clock frame last
         host.ack()
 
     assert all((b - a) % 256 == 1 for a, b in itertools.pairwise(seqs))
