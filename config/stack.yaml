@@ -330,6 +330,21 @@ estimation:
     arm_stale_s: 0.1                    # arm/state at 100-200 Hz
     arm_extrapolation_max_s: 0.02       # joint positions extrapolated with their rates, at most
 
+  mocap_only:                           # flown when the IMU is judged faulty (estimation/imu_fault.py)
+    acc_noise_m_s2_sqrt_hz: 0.2         # thrust spread (+-3 %), allocation error
+    acc_disturbance_walk_m_s3_sqrt_hz: 2.0    # contact onset, gusts: ~2 m/s^2 change in 1 s
+    ang_acc_noise_rad_s2_sqrt_hz: 2.0   # synthetic flights: omega 0.18 rad/s RMS, 0.24 deg
+    ang_acc_disturbance_walk_rad_s3_sqrt_hz: 20.0  # the elastic arm's reaction, its gravity torque
+    gate_chi2: 200.0                    # per pose, 6 dof: a glitch, not a fault of the model
+    window: 20                          # 0.2 s of poses at 100 Hz (0.67 s at 30 Hz)
+    nis_mean_max: 30.0                  # 6 expected; MoCap 10x noisier than configured: ~600
+    restart_gap_s: 0.5
+    horizon_s: 0.1                      # extrapolated at most 0.1 s past the last pose
+    stale_s: 0.2                        # no pose for 0.2 s: nothing to fly on
+    stuck_samples: 20                   # 20 ms: with the board's noise (gyro 3 LSB, acc 40 LSB per
+                                        # sample) two identical samples on six axes are ~1e-8
+    confirm_s: 0.05                     # five 100 Hz poses the UKF gates and this filter accepts
+
 # Eddy-current inspection.
 # Schema: flightstack/config/inspection.py (unit and range of every key, checked at load).
 # Calibrated units (cal): 1 cal = 1/100 of the probe's air-to-contact lift-off span, measured

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import socket
 import sys
 import threading
@@ -94,7 +95,7 @@ class Fault:
 
 
 _LINK_REASONS = {
-    "imu": ("tk3 link lost", "estimator unhealthy"),
+    "imu": ("imu fault", "tk3 link lost", "estimator unhealthy"),
     "mocap": ("mocap lost", "end-effector mocap lost", "estimator unhealthy"),
     "ec": ("EC instrument lost", "no contact", "contact lost"),
     "motors": ("motor lost", "motor telemetry lost", "tk3 link lost", "estimator unhealthy"),
@@ -468,6 +469,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jobs", type=int, default=2, help="runs at a time (default 2)")
     p.add_argument("--out", type=Path, help="folder (runs/faults-<time>)")
     p.add_argument("--timeout", type=float, default=900.0, help="wall s per run")
+    p.add_argument(
+        "--reference-from",
+        type=Path,
+        metavar="DIR",
+        help="take the fault-free reference flights from an earlier matrix's DIR "
+        "instead of flying them (valid while the nominal flight is unchanged)",
+    )
     p.add_argument("--rejudge", type=Path, metavar="DIR",
                    help="judge the runs of an earlier matrix in DIR again (no flight)")  # fmt: skip
     a = p.parse_args(argv)
@@ -487,10 +495,15 @@ def main(argv: list[str] | None = None) -> int:
     # the references: where each phase is, per seed
     ref_jobs, spans = [], {}
     for s in seeds:
+        if a.reference_from is not None:
+            src = a.reference_from / "reference" / str(s)
+            if not (src / "run" / "log.ulg").exists():
+                p.error(f"--reference-from: no reference flight of seed {s} in {src}")
+            shutil.copytree(src, out / "reference" / str(s), dirs_exist_ok=True)
         d = out / "reference" / str(s)
         cmd = [*write_inputs(d, [], {}), "--seed", str(s)]
         ref_jobs.append(Job(RunRecord("reference", s, str(d / "run")), cmd))
-    if not run_all(ref_jobs, a.jobs, ROOT, a.timeout):
+    if a.reference_from is None and not run_all(ref_jobs, a.jobs, ROOT, a.timeout):
         return 130
     for job in ref_jobs:
         f = read_flight(Path(job.record.run_dir))

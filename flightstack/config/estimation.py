@@ -135,6 +135,43 @@ class EndEffectorConfig:
 
 
 @dataclass(frozen=True)
+class MocapOnlyConfig:
+    """The IMU-free estimate (estimation/mocap_only.py) and the IMU fault judge
+    (estimation/imu_fault.py) that decides when it is flown."""
+
+    acc_noise_m_s2_sqrt_hz: float = positive(
+        "m/s^2/sqrt(Hz)", 100.0, "white acceleration the wrench model misses (thrust spread)"
+    )
+    acc_disturbance_walk_m_s3_sqrt_hz: float = positive(
+        "m/s^3/sqrt(Hz)", 1000.0, "how fast the unmodelled force changes (contact, gusts)"
+    )
+    ang_acc_noise_rad_s2_sqrt_hz: float = positive(
+        "rad/s^2/sqrt(Hz)", 1000.0, "white angular acceleration the torque model misses"
+    )
+    ang_acc_disturbance_walk_rad_s3_sqrt_hz: float = positive(
+        "rad/s^3/sqrt(Hz)", 10000.0, "how fast the unmodelled torque changes"
+    )
+    gate_chi2: float = positive("-", 1e6, "6-D normalised innovation above which a pose is gated")
+    window: int = param("-", 2, 1000, "poses judged for consistency; as many to converge")
+    nis_mean_max: float = positive(
+        "-", 1e6, "mean normalised innovation (6 dof, 6 expected) of a consistent window"
+    )
+    restart_gap_s: float = positive("s", 10.0, "a longer gap between poses starts over")
+    horizon_s: float = positive("s", 1.0, "longest extrapolation from the last pose")
+    stale_s: float = positive("s", 10.0, "no pose for this long: not fit to fly on")
+    stuck_samples: int = param(
+        "-", 2, 100000, "IMU samples bit for bit identical in a row: the IMU is stuck"
+    )
+    confirm_s: float = param(
+        "s",
+        0.0,
+        10.0,
+        "the UKF unhealthy or gating poses the IMU-free estimate accepts, this "
+        "long: the IMU is faulty",
+    )
+
+
+@dataclass(frozen=True)
 class EstimationConfig:
     kernel: Literal["compiled", "numpy"] = param(
         "-",
@@ -148,6 +185,7 @@ class EstimationConfig:
     init: InitConfig
     health: HealthLimits
     end_effector: EndEffectorConfig
+    mocap_only: MocapOnlyConfig
 
     def __post_init__(self) -> None:
         if self.mocap.history_s < 10 * self.imu.dt_max_s:

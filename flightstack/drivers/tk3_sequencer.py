@@ -7,15 +7,16 @@ Behaviour (matching the LAAS rotorcraft component):
   to 1 over ``ramp_up_s``; the velocities sent are ``scale × desired``.
 * command watchdog: a desired-velocity command older than ``command_timeout_s`` ramps the
   scale down to 0 over ``ramp_down_s`` and then stops the motors (``x``); so does ``stop``.
-* failures (→ ``x`` at once, phase FAILED until the next ``start``): the IMU absent (no
-  sample for ``imu_timeout_s``) while motors turn (nothing can fly without it); while the
-  motors start (on the ground), a motor emergency flag, a started motor that stops spinning,
-  an IMU or motor rate below ``min_rate_ratio`` of the requested rate for ``rate_fail_s``.
-  Otherwise those conditions are only reported (``health``): once the motors are up, an
-  emergency means the board cut that one motor itself, and a low rate means a host stalled
-  for tens of milliseconds (a 0.25 s window below the ratio) or loaded for seconds; cutting
-  every motor of a vehicle that may be in the air for either would drop it (the flight
-  sequence and the mission land it: ``docs/mission.md``).
+* failures (→ ``x`` at once, phase FAILED until the next ``start``), while the motors start
+  (on the ground): the IMU absent (no sample for ``imu_timeout_s``), a motor emergency flag, a
+  started motor that stops spinning, an IMU or motor rate below ``min_rate_ratio`` of the
+  requested rate for ``rate_fail_s``. Once the motors are up those conditions are only
+  reported (``health``): an emergency means the board cut that one motor itself, a low rate
+  means a host stalled for tens of milliseconds (a 0.25 s window below the ratio) or loaded
+  for seconds, and with the IMU absent the estimator flies on the MoCap alone
+  (``estimation/imu_fault.py``); cutting every motor of a vehicle that may be in the air for
+  any of them would drop it (the flight sequence and the mission land it:
+  ``docs/mission.md``).
 
 The machine does no I/O and reads no clock: :meth:`step` takes the measured state and the time,
 and returns the frames to send and the scale to apply.
@@ -168,7 +169,7 @@ class Tk3Sequencer:
                 if not s.spinning[i]:
                     return f"motor {i + 1} stopped", False
         if not imu_present:
-            return "imu absent", True
+            return "imu absent", self.phase is Phase.STARTING
         low = ""
         if s.imu_rate_hz < self._min_imu_hz:  # False while nan
             low = f"imu rate {s.imu_rate_hz:.0f} Hz"

@@ -23,12 +23,17 @@ bit   name                   set when
 13    ARM_STALE              no arm state for ``end_effector.arm_stale_s`` (or none yet)
 14    MOCAP_NOISE_ADAPTED    the MoCap noise seen in the innovations exceeds the configured
                              one: its variances are scaled up (see noise_scale)
+15    IMU_FAULT              the IMU was judged faulty (imu_fault), latched for the flight
+16    MOCAP_ONLY             the state is the IMU-free estimate (mocap_only): an IMU fault, or
+                             a bridge while the UKF recovers from an IMU gap or reset
 ====  =====================  ====================================================================
 
 ``State.healthy`` is true when none of the vehicle bits 0-6 and 9 is set: the state is
 initialised, converged, fresh and within its uncertainty limits. A rejected or too-late pose
 alone does not make it unhealthy (staleness and covariance catch a lasting problem); the
-end-effector bits (10-13) concern the ``ee`` topic only.
+end-effector bits (10-13) concern the ``ee`` topic only. With MOCAP_ONLY the vehicle bits are
+the IMU-free estimate's: CONVERGING until it has converged, MOCAP_STALE when it has no fresh
+pose, COVARIANCE_HIGH above the health limits.
 
 Report level on ``health``: FAILED when NOT_INITIALISED or NAN_RESET, DEGRADED for any other
 bit, OK otherwise.
@@ -55,6 +60,8 @@ class Flag(IntFlag):
     EE_REJECTED = 1 << 12
     ARM_STALE = 1 << 13
     MOCAP_NOISE_ADAPTED = 1 << 14
+    IMU_FAULT = 1 << 15
+    MOCAP_ONLY = 1 << 16
 
 
 UNHEALTHY = (

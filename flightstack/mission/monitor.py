@@ -4,7 +4,7 @@
 sliding window (preflight: every link at ``min_rate_ratio`` of its rate or more).
 :class:`FaultMonitor` turns ages and flags into the failsafe conditions, each with its own
 persistence (a condition must hold for its time before it is a fault): MoCap lost,
-estimator unhealthy, tk3 link lost, arm fault, EC instrument lost, battery low, sustained
+estimator unhealthy, imu fault, tk3 link lost, arm fault, EC instrument lost, battery low, sustained
 executive overruns, and "log write failed" when ``log_failure`` is ``land``. Once raised, a
 fault stays raised (the failsafe does not undo itself).
 
@@ -71,6 +71,7 @@ class Measured:
     motor_fault: str = ""  # the flight sequence's report of a motor lost in the air
     mocap_ee_age_s: float = 0.0  # of the last tracked end-effector MoCap frame
     motor_stream_low: bool = False  # a motor's telemetry below its rate (tk3 health flag)
+    imu_fault: bool = False  # the estimator judged the IMU faulty (state flag IMU_FAULT)
 
 
 @dataclass(frozen=True)
@@ -122,6 +123,8 @@ class FaultMonitor:
         self._raise_if("tk3 link lost", m.imu_age_s > c.tk3_lost_s)
         self._raise_if("EC instrument lost", m.ec_age_s > c.ec_lost_s)
         self._persist(m.t_s, "estimator unhealthy", not m.state_healthy, c.estimator_unhealthy_s)
+        # the estimator already judged it (estimation/imu_fault.py) and flies on the MoCap
+        self._raise_if("imu fault", m.imu_fault)
         self._raise_if("arm fault", m.arm_age_s > c.arm_lost_s)
         self._persist(m.t_s, "arm fault", m.arm_bad, c.arm_lost_s)
         low = 0.0 < m.battery_v < c.battery_low_v

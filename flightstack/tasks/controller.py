@@ -74,7 +74,10 @@ NORMAL, INERTIAL_VELOCITY, INERTIAL_ATTITUDE, EMERGENCY = (
     "emergency",
 )
 # State flags that leave no usable attitude (estimation/health.py)
-_NO_ATTITUDE = int(Flag.NOT_INITIALISED | Flag.NAN_RESET | Flag.IMU_STALE | Flag.IMU_GAP)
+# no inertial prediction to fall back on (MOCAP_ONLY: the state already is the MoCap's alone)
+_NO_ATTITUDE = int(
+    Flag.NOT_INITIALISED | Flag.NAN_RESET | Flag.IMU_STALE | Flag.IMU_GAP | Flag.MOCAP_ONLY
+)
 AIRBORNE_FROM_M, AIRBORNE_FULL_M = 0.2, 0.5  # reference height above the ground (m)
 _EYE3 = np.eye(3)
 _EYE3.flags.writeable = False

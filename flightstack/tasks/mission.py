@@ -52,6 +52,7 @@ from ..core.msgs import (
     State,
 )
 from ..core.worker import Job, Worker
+from ..estimation.health import Flag
 from ..mission.machine import (
     FINAL,
     OWN_SEGMENTS,
@@ -79,6 +80,8 @@ from ..reference.generators import MotionLimits
 from ..reference.trajectory import Trajectory, TrajectoryError
 from .controller import is_fresh
 from .flight import FlightTask
+
+IMU_FAULT = int(Flag.IMU_FAULT)  # the state is the IMU-free estimate (estimation/imu_fault.py)
 
 INF = math.inf
 STATUS_PERIOD_S = 0.1  # s, ``mission`` between changes
@@ -355,6 +358,7 @@ class MissionTask(Task):
             log_failed=log_failed(self._log),
             motor_fault=self.flight.seq.motor_fault,
             motor_stream_low=self._motor_stream_low,
+            imu_fault=st is not None and bool(st.flags & IMU_FAULT),
         )
 
     def _imu_gap_s(self, t_s: float, imu: Imu | None, published: int) -> float:

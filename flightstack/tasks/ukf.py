@@ -4,7 +4,15 @@ Reads (queues, so that no sample is lost when a tick is late): ``imu`` (every sa
 prediction, ``dt`` from the sample times), ``arm/state`` (motor positions to joints through
 ``J_AM``), ``mocap/othex`` (fused at its capture time ``t_sample_s``, however late, within the
 history) and ``mocap/ee`` (the tip offset, against the vehicle state at the same capture
-time). Untracked MoCap frames are counted and skipped.
+time). Untracked MoCap frames are counted and skipped. ``wrench`` (what the allocation
+achieved) drives the IMU-free estimate kept warm beside the UKF.
+
+**IMU-free state.** When :class:`~flightstack.estimation.imu_fault.ImuFaultJudge` says so
+(the UKF recovering from an IMU gap or reset: a bridge; the IMU stuck or disagreeing with the
+MoCap: a fault, for the rest of the flight), ``state`` (and the vehicle state under ``ee``)
+comes from the IMU-free estimate (:mod:`flightstack.estimation.mocap_only`), with the
+MOCAP_ONLY bit (and IMU_FAULT for a fault); healthy while that estimate has converged and has
+fresh poses. The mission answers IMU_FAULT with its "imu fault" failsafe.
 
 Publishes every tick, once the estimator was initialised by a first pose: ``state`` (at the
 newest IMU sample time, ``healthy`` and ``flags`` per :mod:`flightstack.estimation.health`;
@@ -25,9 +33,11 @@ import numpy as np
 
 from ..config.estimation import EstimationConfig
 from ..core.executive import Task, TaskBus, TaskTiming
-from ..core.msgs import ArmState, ComponentHealth, EePose, Imu, MocapPose, State
+from ..core.msgs import ArmState, ComponentHealth, EePose, Imu, MocapPose, State, Wrench
 from ..estimation import health, kernels
 from ..estimation.end_effector import EndEffectorEstimator
+from ..estimation.imu_fault import ImuFaultJudge
+from ..estimation.mocap_only import MocapOnlyEstimator
 from ..estimation.vehicle import VehicleEstimator
 from ..model.robot_model import RobotModel
 
@@ -36,11 +46,17 @@ _MOCAP_DEPTH = 16
 _ARM_DEPTH = 16
 _X_NONE = [0.0] * 6 + [1.0] + [0.0] * 9  # published, unhealthy, when there is no state
 _COV_NONE = np.full(15, np.inf)
+_IMU_FAULT = int(health.Flag.IMU_FAULT)
+_MOCAP_ONLY = int(health.Flag.MOCAP_ONLY)
+_EE_BITS = int(
+    health.Flag.EE_NOT_INITIALISED | health.Flag.EE_STALE | health.Flag.EE_REJECTED
+    | health.Flag.ARM_STALE
+)  # fmt: skip
 
 
 class UkfTask(Task):
     name = "ukf"
-    inputs = ("imu", "mocap/othex", "mocap/ee", "arm/state")
+    inputs = ("imu", "mocap/othex", "mocap/ee", "arm/state", "wrench")
     outputs = ("state", "ee", "health")
 
     def __init__(
@@ -56,6 +72,19 @@ class UkfTask(Task):
             kernels.warm_up()
         self.vehicle = VehicleEstimator(cfg)
         self.ee = EndEffectorEstimator(model, cfg.end_effector)
+        self.alt = MocapOnlyEstimator(
+            cfg.mocap_only,
+            cfg.mocap,
+            model.total_mass_kg,
+            model.J_R_kg_m2,
+            model.motor_time_constant_s,
+        )
+        self.imu_judge = ImuFaultJudge(cfg.mocap_only)
+        self._t_alt_s = -math.inf  # the last tick the IMU-free state was published
+        lim = cfg.health
+        self._alt_var_max = (
+            lim.position_std_max_m**2, lim.velocity_std_max_m_s**2, lim.attitude_std_max_rad**2
+        )  # fmt: skip
         self.untracked = 0  # MoCap frames reported untracked
         self.arm_invalid = 0  # arm states not ok or not finite
         self._published_once = False
@@ -72,21 +101,28 @@ class UkfTask(Task):
         self.q_mocap = bus.queue("mocap/othex", _MOCAP_DEPTH, MocapPose)
         self.q_mocap_ee = bus.queue("mocap/ee", _MOCAP_DEPTH, MocapPose)
         self.q_arm = bus.queue("arm/state", _ARM_DEPTH, ArmState)
+        self.sub_wrench = bus.latest("wrench", Wrench)
         self.pub_state = bus.publisher("state", State)
         self.pub_ee = bus.publisher("ee", EePose)
         self.pub_health = bus.publisher("health", ComponentHealth)
 
     def step(self, t_s: float) -> None:
-        v, ee = self.vehicle, self.ee
+        v, ee, alt, judge = self.vehicle, self.ee, self.alt, self.imu_judge
         for m in self.q_imu.drain():
             v.imu(m.t_sample_s, m.gyro_R, m.acc_R)
+            judge.sample(m.gyro_R, m.acc_R)
             self._imu_count += 1
+        w = self.sub_wrench.get()
+        if w is not None:
+            alt.wrench(w.t_sample_s, w.f_R_achieved, w.tau_R_achieved)
         for m in self.q_arm.drain():
             if not (m.ok and ee.arm_sample(m.t_sample_s, m.q_motor, m.v_motor)):
                 self.arm_invalid += 1
+
         for m in self.q_mocap.drain():
             if m.tracked:
                 v.mocap(m.t_sample_s, m.p_W, m.q_W)
+                alt.pose(m.t_sample_s, m.p_W, m.q_W)
             else:
                 self.untracked += 1
         for m in self.q_mocap_ee.drain():
@@ -95,13 +131,24 @@ class UkfTask(Task):
             else:
                 self.untracked += 1
         flags = v.flag_bits(t_s) | ee.flag_bits(t_s)
-        if v.initialised or self._published_once:
+        healthy = health.is_healthy(flags)
+        use_alt = judge.update(t_s, healthy, flags, alt.consistent(), alt.fit(t_s))
+        # back to the UKF only once it has caught up: a state's sample time never decreases
+        if use_alt or (self._t_alt_s > v.t_s and alt.fit(t_s)):
+            self._publish_alt(t_s, flags & _EE_BITS)
+        elif v.initialised or self._published_once:
             self._publish(t_s, flags)
         if t_s >= self._next_report_s:
-            self._report(t_s, flags)
+            self._report(t_s, flags | (_IMU_FAULT if judge.fault else 0))
 
     def _fuse_ee(self, m: MocapPose) -> None:
         v = self.vehicle
+        if self.imu_judge.fault:
+            p, vel, q, _, _ = self.alt.at(m.t_sample_s)
+            pv, _, av = self.alt.variances()
+            x_c = np.concatenate([p, vel, q, np.zeros(6)])
+            self.ee.mocap(m.t_sample_s, m.p_W, m.q_W, x_c, pv, av)
+            return
         x_c = v.state_at(m.t_sample_s)
         if v.initialised:
             d = v.P_diag.tolist()
@@ -158,6 +205,46 @@ class UkfTask(Task):
                 )
             )
 
+    def _publish_alt(self, t_s: float, ee_flags: int) -> None:
+        """The IMU-free estimate as ``state`` (see the module), and the tip against it."""
+        alt = self.alt
+        p, vel, q, omega, a_W = alt.at(t_s)
+        var_p, var_v, var_a = alt.variances()
+        self._t_alt_s = t_s
+        flags = _MOCAP_ONLY | ee_flags | (_IMU_FAULT if self.imu_judge.fault else 0)
+        if not alt.converged():
+            flags |= int(health.Flag.CONVERGING)
+        if not alt.fresh(t_s):
+            flags |= int(health.Flag.MOCAP_STALE)
+        vp, vv, va = self._alt_var_max
+        if var_p > vp or var_v > vv or var_a > va:
+            flags |= int(health.Flag.COVARIANCE_HIGH)
+        cov = np.array([var_p] * 3 + [var_v] * 3 + [var_a] * 3 + [0.0] * 6)
+        pl, vl, ql, wl = p.tolist(), vel.tolist(), q.tolist(), omega.tolist()
+        self.pub_state.publish(
+            State(
+                t_s,
+                t_s,
+                p_W_R=pl,
+                v_W_R=vl,
+                q_W_R=ql,
+                omega_R=wl,
+                a_W_R=a_W.tolist(),
+                gyro_bias_R=(0.0, 0.0, 0.0),
+                acc_bias_R=(0.0, 0.0, 0.0),
+                cov_diag=cov,
+                healthy=health.is_healthy(flags),
+                flags=flags,
+            )
+        )
+        self._published_once = True
+        est = self.ee.estimate_floats(t_s, pl + vl + ql + [0.0] * 6, tuple(wl))
+        if est is not None:
+            pe, qe, v_W_E, d_W, age = est
+            self.pub_ee.publish(
+                EePose(t_s, t_s, p_W_E=pe, q_W_E=qe, v_W_E=v_W_E, deflection=d_W, mocap_age_s=age)
+            )
+
     def _report(self, t_s: float, flags: int) -> None:
         t0, n0 = self._rate_window
         if t_s > t0 and n0 > 0:
@@ -174,6 +261,10 @@ class UkfTask(Task):
                 flags=flags,
                 rate_hz=self._rate_hz,
                 errors=c.errors + self.ee.gated + self.untracked + self.arm_invalid,
-                text=health.describe(flags)[:64],
+                text=(
+                    f"{self.imu_judge.fault}: flying on mocap"
+                    if self.imu_judge.fault
+                    else health.describe(flags)
+                )[:64],
             )
         )

@@ -4,8 +4,9 @@ optimisations of the estimator (they must change its cost, not its behaviour).
 The reference (``data/ukf_reference.npz``) holds every ``state``, ``ee`` and ``health``
 message of two runs on synthetic data: a flight with a moving elastic arm and faults (late,
 out-of-order, glitched, untracked and noisy MoCap poses, an IMU gap, a NaN sample and the
-reset it causes, a silent IMU), and the same data with the ``replay`` late fusion. It was
-recorded with the estimator as of commit 525953e (before the cost work of issue 10);
+reset it causes, a silent IMU, both bridged by the IMU-free estimate), and the same data with
+the ``replay`` late fusion. It was recorded with the estimator as of the IMU-free estimate's
+commit (before it, the UKF as of commit 525953e, before the cost work of issue 10);
 regenerate it only for an intended change of behaviour, with
 ``python -m tests.estimation.test_equivalence``.
 """
@@ -161,9 +162,13 @@ def test_plain_float_arm_kinematics_equal_the_model():
 
 
 def test_the_reference_run_goes_through_every_fault(reference):
-    flags = reference["linear/state_flags"][:, 0]
-    for bit in (4, 6, 7, 8, 12, 14):  # IMU_GAP, NAN_RESET, REJECTED, TOO_LATE, EE_REJECTED,
-        # MOCAP_NOISE_ADAPTED
+    # the UKF's own bits: on the state, or on the health report while the IMU-free estimate
+    # bridged its reset and gap (the state then carries that estimate's bits)
+    flags = np.concatenate(
+        [reference["linear/state_flags"][:, 0], reference["linear/health"][:, 2].astype(int)]
+    )
+    for bit in (4, 6, 7, 8, 12, 14, 16):  # IMU_GAP, NAN_RESET, REJECTED, TOO_LATE,
+        # EE_REJECTED, MOCAP_NOISE_ADAPTED, MOCAP_ONLY
         assert np.any(flags & (1 << bit)), bit
     assert np.any(reference["linear/state_flags"][:, 1] == 0)  # unhealthy for a while
     assert np.any(reference["linear/state_flags"][:, 1] == 1)

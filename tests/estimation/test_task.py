@@ -104,7 +104,7 @@ def test_health_reports_at_10hz_for_component_ukf(flown):
 
 def test_the_task_only_touches_its_declared_topics(model):
     task = UkfTask(TaskTiming(1000.0, 1000.0, 10), model, load_config())
-    assert task.inputs == ("imu", "mocap/othex", "mocap/ee", "arm/state")
+    assert task.inputs == ("imu", "mocap/othex", "mocap/ee", "arm/state", "wrench")
     assert task.outputs == ("state", "ee", "health")
     tb = TaskBus(InMemoryBus(), task)
     with pytest.raises(WiringError):

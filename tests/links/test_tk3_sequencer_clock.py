@@ -156,11 +156,12 @@ def test_stale_command_ramps_down_then_stops() -> None:
     assert out.frames == [tk3.encode_stop()] and seq.phase == Phase.IDLE
 
 
-def test_the_imu_absent_with_the_motors_up_stops_them_at_once() -> None:
+def test_the_imu_absent_with_the_motors_up_is_reported_the_motors_fly_on() -> None:
+    # the estimator flies on the MoCap alone, the mission lands ("tk3 link lost")
     seq, t = _started()
     out = seq.step(_state(t + 1.0, [True] * 3, last_imu_s=-1.0))
-    assert seq.phase == Phase.FAILED and "imu absent" in seq.failure
-    assert out.frames == [tk3.encode_stop()] and not out.send_velocity
+    assert seq.phase == Phase.RAMP_UP and out.health == "imu absent"
+    assert out.frames == [] and out.send_velocity and out.scale == pytest.approx(1.0 / 3.0)
 
 
 @pytest.mark.parametrize(

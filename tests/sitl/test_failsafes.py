@@ -9,14 +9,24 @@ touch it again (``contact_force_n``).
 
 from __future__ import annotations
 
+import importlib.util
 import socket
+import sys
 import threading
 import time
 
 import numpy as np
 import pytest
-from mission_harness import Flight, fly
+from mission_harness import ROOT, Flight, fly
 from pymavlink import mavutil
+
+# the fault matrix's own judge of the touchdown (tools/fault_matrix.py)
+_spec = importlib.util.spec_from_file_location("fault_matrix", ROOT / "tools" / "fault_matrix.py")
+_fault_matrix = sys.modules.setdefault("fault_matrix", importlib.util.module_from_spec(_spec))
+if not hasattr(_fault_matrix, "touchdown_speed"):  # (dataclasses look their module up)
+    _spec.loader.exec_module(_fault_matrix)
+touchdown_speed = _fault_matrix.touchdown_speed
+MAX_TOUCHDOWN_M_S = _fault_matrix.MAX_TOUCHDOWN_M_S
 
 pytestmark = pytest.mark.slow
 
@@ -52,6 +62,8 @@ def assert_safe_landing(f: Flight, reason: str, t_failsafe: float) -> None:
     # on the ground, on its feet, motors stopped (coasting below any running speed: the run
     # ends once the board reports every motor stopped)
     assert after["feet_on_ground"][-1] >= 3
+    v_down = touchdown_speed(tr, t_failsafe)
+    assert v_down is not None and v_down <= MAX_TOUCHDOWN_M_S, f"touchdown at {v_down} m/s"
     w_end = np.stack([after[f"w_hz_{i}"][-1] for i in range(1, 7)])
     assert np.abs(w_end).max() < SPEED_MIN_HZ
     assert after["p_W_R_z"][-1] < tr["p_W_R_z"][0] + 0.05
@@ -107,6 +119,20 @@ def test_estimator_unhealthy_aborts_and_lands(tmp_path):
     assert phase_at(f, t - 0.05) == "scan"
     assert t - T_FAULT_S <= 1.5
     assert_safe_landing(f, "estimator unhealthy", t)
+
+
+@pytest.mark.parametrize(
+    ("kind", "magnitude"),
+    [("stuck", 0.0), ("delayed", 0.2)],  # frozen values; every IMU frame 0.2 s late
+)
+def test_an_imu_fault_in_contact_lands_on_the_mocap(tmp_path, kind, magnitude):
+    # The UKF is driven by the IMU: the estimator judges it (estimation/imu_fault.py) and the
+    # state comes from the IMU-free estimate for the retreat and the landing.
+    f = fly(tmp_path, faults=[dict(fault("imu", kind=kind), magnitude=magnitude)])
+    t = f.event_time("failsafe: imu fault")
+    assert phase_at(f, t - 0.01) == "scan"
+    assert t - T_FAULT_S <= 1.0
+    assert_safe_landing(f, "imu fault", t)
 
 
 def test_tk3_link_lost_aborts_and_lands(tmp_path):

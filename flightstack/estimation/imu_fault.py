@@ -1,0 +1,91 @@
+"""Whether the IMU can still be believed, and when the vehicle's state must come from the
+IMU-free estimate (:mod:`.mocap_only`) instead of the UKF.
+
+Judged only once the UKF has been healthy (a start-up is not a fault):
+
+* **bridge** (not latched): the UKF is unhealthy (the IMU silent or with a gap, a NaN sample's
+  reset, the re-convergence after it) while the IMU-free estimate is consistent: its state is
+  flown until the UKF is healthy again, as long as it stays fit (fresh poses: a lost MoCap
+  leaves nothing to bridge with). A lasting silence is the mission's "tk3 link lost".
+* **fault** (latched for the flight): positive evidence that the IMU's *values* are wrong:
+
+  - stuck: ``stuck_samples`` IMU samples in a row identical bit for bit on all six axes (a
+    working MEMS IMU's noise of several LSB per sample makes two such samples a 1e-8 event);
+  - disagreement: for ``confirm_s`` the UKF gates the vehicle poses while its IMU flows, and
+    the IMU-free estimate accepts the same poses as consistent with the robot's dynamics. The
+    MoCap then agrees with itself and with the wrench: the IMU is what disagrees (delayed,
+    noisy, biased).
+
+  An IMU that has lied once is not believed again: the mission answers with "imu fault".
+
+Consistent (to start flying the IMU-free estimate) and fit (to go on) are the estimate's own
+judgements (:meth:`MocapOnlyEstimator.consistent`, ``fit``). Pure: the task hands in samples,
+flags and times.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..config.estimation import MocapOnlyConfig
+from .health import Flag
+
+_MOCAP_REJECTED = int(Flag.MOCAP_REJECTED)
+_IMU_ABSENT = int(Flag.IMU_STALE | Flag.IMU_GAP)
+
+STUCK = "imu stuck"
+DISAGREES = "imu disagrees with mocap"
+
+
+class ImuFaultJudge:
+    def __init__(self, cfg: MocapOnlyConfig):
+        self.cfg = cfg
+        self.fault = ""  # the latched verdict ("" while the IMU is believed)
+        self.t_fault_s = math.nan
+        self._last: tuple | None = None
+        self._same = 0
+        self._armed = False
+        self._since_s: float | None = None
+        self.bridging = False  # flying the IMU-free estimate while the UKF recovers
+
+    def sample(self, gyro, acc) -> None:
+        """One IMU sample as the board sent it (3-vectors, compared exactly)."""
+        s = (*gyro.tolist(), *acc.tolist()) if hasattr(gyro, "tolist") else (*gyro, *acc)
+        if s == self._last:
+            self._same += 1
+        else:
+            self._same, self._last = 0, s
+
+    def update(
+        self, t_s: float, ukf_healthy: bool, ukf_flags: int, alt_consistent: bool, alt_fit: bool
+    ) -> bool:
+        """True when this tick's state must be the IMU-free estimate's."""
+        if self.fault:
+            return True
+        if ukf_healthy:
+            self._armed = True
+        if not self._armed:
+            return False
+        if self._same + 1 >= self.cfg.stuck_samples:
+            self._latch(t_s, STUCK)
+            return True
+        rejecting = ukf_flags & _MOCAP_REJECTED and not ukf_flags & _IMU_ABSENT
+        if rejecting and alt_consistent:
+            if self._since_s is None:
+                self._since_s = t_s
+            if t_s - self._since_s >= self.cfg.confirm_s:
+                self._latch(t_s, DISAGREES)
+                return True
+        else:
+            self._since_s = None
+        if ukf_healthy:
+            self.bridging = False
+            return False
+        if self.bridging:
+            self.bridging = alt_fit
+        else:
+            self.bridging = alt_consistent
+        return self.bridging
+
+    def _latch(self, t_s: float, why: str) -> None:
+        self.fault, self.t_fault_s = why, t_s
