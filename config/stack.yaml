@@ -214,6 +214,9 @@ control:
     inertial_sink_m_s: 0.05
     inertial_velocity_std_max_m_s: 0.3
     inertial_attitude_std_max_rad: 0.03     # as estimation.health (LAAS: 5 deg at 3 sigma)
+    mocap_only_attitude_bandwidth: 0.6      # IMU lost (docs/flight.md, "Without the IMU"):
+                                            # w_n 12 -> 7 rad/s roll/pitch, away from the 7 Hz
+                                            # the loop oscillated at on the MoCap's rate
   reference:
     sample_hz: 100.0                        # generated trajectories; the player interpolates
     v_max_m_s: [0.5, 0.5, 0.3]              # x, y, z in W

@@ -151,6 +151,13 @@ class SafetyConfig:
     inertial_attitude_std_max_rad: float = positive(
         "rad", 1.0, "... and the attitude estimate while its 1-sigma is below this"
     )
+    mocap_only_attitude_bandwidth: float = param(
+        "-",
+        0.1,
+        1.0,
+        "attitude loop's natural frequency scale while the state is the IMU-free estimate "
+        "(K_R^P x s^2, K_R^D x s: the same damping); its rate is the MoCap's, differentiated",
+    )
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ push, the wind). Here they become the bound on the integral state itself, ``limi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -81,6 +81,7 @@ class ControlParams:
     inertial_sink_m_s: float  # position lost, attitude kept: sink at least this fast
     inertial_velocity_std_max_m_s: float  # ... using the velocity estimate below this 1-sigma
     inertial_attitude_std_max_rad: float  # ... and the attitude estimate below this 1-sigma
+    mocap_only_attitude_bandwidth: float  # attitude w_n scale on the IMU-free estimate
 
 
 def control_params(cfg: Any) -> ControlParams:
@@ -125,4 +126,16 @@ def control_params(cfg: Any) -> ControlParams:
         inertial_sink_m_s=float(cfg.safety.inertial_sink_m_s),
         inertial_velocity_std_max_m_s=float(cfg.safety.inertial_velocity_std_max_m_s),
         inertial_attitude_std_max_rad=float(cfg.safety.inertial_attitude_std_max_rad),
+        mocap_only_attitude_bandwidth=float(cfg.safety.mocap_only_attitude_bandwidth),
     )
+
+
+def mocap_only_params(p: ControlParams) -> ControlParams:
+    """``p`` with the attitude loop slowed for the IMU-free estimate: K_R^P x s^2, K_R^D x s
+    (natural frequency x s, the same damping), the rest unchanged."""
+    s = p.mocap_only_attitude_bandwidth
+    a = p.attitude
+    att = replace(
+        a, kp_nm_per_rad=_ro(a.kp_nm_per_rad * s * s), kd_nm_s_per_rad=_ro(a.kd_nm_s_per_rad * s)
+    )
+    return replace(p, attitude=att)

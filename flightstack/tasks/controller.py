@@ -59,7 +59,7 @@ import numpy as np
 from ..control.controller import VehicleController, VehicleRef, kinematic_ee
 from ..control.kernel_controller import KernelController
 from ..control.kernels import layout as K
-from ..control.params import ControlParams, control_params
+from ..control.params import ControlParams, control_params, mocap_only_params
 from ..control.small import rot_from_quat
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ArmState, EePose, Event, MotorCmd, Reference, State, Wrench
@@ -75,6 +75,7 @@ NORMAL, INERTIAL_VELOCITY, INERTIAL_ATTITUDE, EMERGENCY = (
 )
 # State flags that leave no usable attitude (estimation/health.py)
 # no inertial prediction to fall back on (MOCAP_ONLY: the state already is the MoCap's alone)
+_MOCAP_ONLY = int(Flag.MOCAP_ONLY)
 _NO_ATTITUDE = int(
     Flag.NOT_INITIALISED | Flag.NAN_RESET | Flag.IMU_STALE | Flag.IMU_GAP | Flag.MOCAP_ONLY
 )
@@ -125,6 +126,7 @@ class ControllerTask(Task):
         self._ground_z_m: float | None = None  # height of the vehicle on the ground
         self.mode = NORMAL  # the safe output in use (module docstring)
         self._new_params: ControlParams | None = None  # from the ground station
+        self._full_params: ControlParams | None = None  # kept while on the IMU-free state
 
     def setup(self, bus: TaskBus) -> None:
         self.sub_state = bus.latest("state", State)
@@ -159,6 +161,22 @@ class ControllerTask(Task):
         self.params = ctl.params = p
         ctl.position.p, ctl.attitude.p = p.position, p.attitude
 
+    def _follow_state_source(self, t_s: float, mocap_only: bool) -> None:
+        """A slower attitude loop while the state is the IMU-free estimate (its rate is the
+        MoCap's, differentiated; ``control.safety.mocap_only_attitude_bandwidth``), the
+        gains back when the UKF's state returns."""
+        if mocap_only and self._full_params is None:
+            self._full_params = self.params
+            self._apply_params(mocap_only_params(self.params))
+            text = "attitude gains for the IMU-free state"
+        elif not mocap_only and self._full_params is not None:
+            self._apply_params(self._full_params)
+            self._full_params = None
+            text = "attitude gains restored"
+        else:
+            return
+        self.pub_event.publish(Event(t_s, t_s, severity=Event.INFO, source=self.name, text=text))
+
     def select_derivative(self, derivative: str) -> None:
         """Switch the position law's derivative term (``"vehicle"``, ``"end_effector"``, as
         ``control.position.derivative_feedback``) in flight: for the controller comparison."""
@@ -177,6 +195,8 @@ class ControllerTask(Task):
             self.sub_ref.get(),
             self.sub_arm.get(),
         )
+        if st is not None:
+            self._follow_state_source(t_s, bool(st.flags & _MOCAP_ONLY))
         flags = 0
         if not (is_fresh(st, t_s, stale_s) and st.healthy):
             flags |= STATE_STALE
