@@ -356,12 +356,10 @@ inspection:
     weld_detect_sigma: 6.0     # reference-weld samples: 6 noise std off the lift-off line
     min_weld_samples: 20
     min_weld_angle_rad: 0.35   # 20 deg: a weld response closer to lift-off is not separable
-  pipe:                        # survey of the pipe (here: the simulated lab's, nominal.yaml)
-    center_W_m: [1.8, 0.0, 1.2]
-    axis_yaw_rad: 1.5707963    # x_P along +y_W; angles and clock positions are seen looking
-    axis_pitch_rad: 0.0        # along +x_P, 12 o'clock on top (flightstack/inspection/pipe.py)
-    diameter_m: 0.4
-    length_m: 0.5
+  # The pipe (the survey the weld map's coordinates are in) is not here: the site is described
+  # once, in the mission file (mission.mission_file, key pipe), which the planner, the mission,
+  # the weld map and the report all read; the flight log keeps it (meta survey). An
+  # inspection.pipe here is an error naming both files.
   weld_map:
     max_pose_gap_s: 0.05       # a weld sample needs end-effector estimates within 50 ms
     crossing_gap_s: 0.5        # weld samples 0.5 s apart or more belong to different crossings

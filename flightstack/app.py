@@ -16,6 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from .config.mission import load_mission
 from .config.robot import load_robot
 from .config.stack import StackConfig
 from .core.bus import Bus, ZenohBus
@@ -62,12 +63,21 @@ class BuildContext:
     built: dict[str, Task] = field(default_factory=dict)
     _model: Any = None
     _worker: Worker | None = None
+    _mission: Any = None
 
     def model(self):
         """The nominal robot model, built once from the robot file."""
         if self._model is None:
             self._model = build_model(load_robot(self.robot_path))
         return self._model
+
+    def mission(self):
+        """The mission file (``mission.mission_file``), read once: the one description of the
+        site that the mission task flies and the logger keeps. None without a mission
+        section. Raises ConfigError naming the file and key."""
+        if self._mission is None and self.cfg.mission is not None:
+            self._mission = load_mission(self.cfg.mission.mission_file)
+        return self._mission
 
     def task(self, name: str, required: bool = True) -> Task | None:
         """The task ``name`` of ``cfg.tasks``, built once (for tasks that call another).

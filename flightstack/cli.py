@@ -109,6 +109,8 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
         realtime=args.realtime,
         stack_path=Path(args.config),
         robot_path=Path(args.robot),
+        mission_path=args.mission,
+        survey_error=args.survey_error,
     )
     return run_sitl(opts, args.out)
 
@@ -149,6 +151,17 @@ def make_parser() -> argparse.ArgumentParser:
     sitl.add_argument("--out", type=Path, default=None, help="run folder (runs/<time>)")
     sitl.add_argument("--config", default=DEFAULT_STACK)
     sitl.add_argument("--robot", default="config/robot/othex.yaml")
+    sitl.add_argument(
+        "--mission",
+        type=Path,
+        default=None,
+        help="mission file to fly (kind: mission); default: the stack config's",
+    )
+    sitl.add_argument(
+        "--survey-error",
+        action="store_true",
+        help="fly although the scenario's pipe is not the mission's (a wrong survey on purpose)",
+    )
     sitl.set_defaults(func=_cmd_sitl)
 
     from .analyze.cli import add_analyze_parser

@@ -79,12 +79,15 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _metadata(plan, mission, model, plan_s: float) -> dict[str, str]:
+    from .config.mission import pipe_text
+
     s = plan.summary
     return {
         "robot": model.name,
         "source": "flightstack.planning",
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "mission": mission.name,
+        "pipe": pipe_text(mission.pipe),
         "segments": ";".join(f"{i}={n}" for i, n in enumerate(plan.segment_names)),
         "arm_joints": "servo side: the elastic sag under gravity and the expected contact "
         "force is pre-compensated; p_W_E and q_W_E are the deflected arm's",

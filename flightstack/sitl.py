@@ -9,18 +9,29 @@ and events are shown (:mod:`.sitl_progress`); when the mission is over (complete
 both processes are stopped. Both are also stopped cleanly on Ctrl-C, at the ``--duration``
 limit, or when either dies (then with a non-zero exit code); no process is left behind.
 
+**The site.** The mission file (``mission.mission_file`` of the stack config, or
+``--mission``) is the one description of the site the stack flies; the scenario is the
+simulated world, with its own pipe. Before anything starts, the two must agree
+(:func:`site_differences`: the pipe's centre, axis, diameter and length, and the floor, within
+``SITE_TOLERANCE_M`` / ``SITE_TOLERANCE_RAD``), or the run is refused with an error naming
+both files and what differs; ``--survey-error`` flies anyway (a test of a survey that is
+wrong on purpose), and says so.
+
 Everything of the run is in ``runs/<time>/``: ``log.ulg`` (the flight log with the
-simulator's ground truth, :mod:`flightstack.logging.sitl_log`), ``metrics.json``
-(:mod:`flightstack.analyze.metrics`), the weld map and the report with its figures
-(``flightstack analyze``), the run's ``stack.yaml`` and both processes' logs. The exit code is
-0 when the mission completed.
+simulator's ground truth, :mod:`flightstack.logging.sitl_log`, and the survey the stack flew,
+``meta['survey']``), ``metrics.json`` (:mod:`flightstack.analyze.metrics`), the weld map and
+the report with its figures (``flightstack analyze``), the run's ``stack.yaml`` and
+``mission.yaml`` (the copy of the mission file it flew) and both processes' logs. The exit
+code is 0 when the mission completed, 2 when the run was refused before it started.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -36,6 +47,11 @@ import yaml
 from .daemon.realtime import cpus_besides
 
 SIM_READY_TIMEOUT_S = 30.0
+# The scenario's pipe and floor agree with the mission's within these: a survey to a
+# millimetre and a milliradian (a yaw of pi/2 written 1.5707963 or 1.57079633 is one pipe).
+SITE_TOLERANCE_M = 1e-3
+SITE_TOLERANCE_RAD = 1e-3
+SIM_FLOOR_Z_M = 0.0  # the simulated lab's floor: firmware_sim's ground plane is z = 0 in W
 SIM_COAST_WAIT_S = 60.0  # wall s for the simulator's coast to rest after the daemon stopped
 SIM_PRIORITY = 40  # SCHED_FIFO of the simulator on the wall clock: below the loop's (50)
 
@@ -88,12 +104,105 @@ def plant_set_up(cpu: int, realtime: bool) -> Callable[[], None]:
     return set_up
 
 
+def _wrap(a: float) -> float:
+    return math.remainder(a, 2.0 * math.pi)
+
+
+def site_differences(mission, scenario: dict) -> list[str]:
+    """Where the scenario's pipe and floor (the simulated world) differ from the mission's
+    (the survey the stack flies), beyond the tolerances; empty when they agree."""
+    pipe, sim = mission.pipe, scenario.get("pipe") or {}
+    out = []
+
+    def num(key: str):
+        try:
+            v = sim[key]
+            return [float(x) for x in v] if isinstance(v, list) else float(v)
+        except (KeyError, TypeError, ValueError):
+            out.append(f"pipe.{key}: missing or not a number in the scenario")
+            return None
+
+    c = num("center_W_m")
+    if c is not None and (
+        not isinstance(c, list)
+        or len(c) != 3
+        or max(abs(a - b) for a, b in zip(c, pipe.center_W_m, strict=True)) > SITE_TOLERANCE_M
+    ):
+        out.append(f"pipe.center_W_m {list(pipe.center_W_m)} vs {c}")
+    for key in ("axis_yaw_rad", "axis_pitch_rad"):
+        v = num(key)
+        if v is not None and abs(_wrap(v - getattr(pipe, key))) > SITE_TOLERANCE_RAD:
+            out.append(f"pipe.{key} {getattr(pipe, key):g} vs {v:g}")
+    for key in ("diameter_m", "length_m"):
+        v = num(key)
+        if v is not None and abs(v - getattr(pipe, key)) > SITE_TOLERANCE_M:
+            out.append(f"pipe.{key} {getattr(pipe, key):g} vs {v:g}")
+    if abs(mission.site.ground_z_m - SIM_FLOOR_Z_M) > SITE_TOLERANCE_M:
+        out.append(f"site.ground_z_m {mission.site.ground_z_m:g} vs the simulator's floor "
+                   f"{SIM_FLOOR_Z_M:g}")  # fmt: skip
+    return out
+
+
+@dataclass(frozen=True)
+class RunSite:
+    """The mission file a run flies and its scenario, checked to describe one site."""
+
+    mission_path: Path
+    scenario_text: str  # resolved (extends merged), the seed of the run applied
+    differences: tuple[str, ...]  # empty: they agree
+
+
+class SiteError(ValueError):
+    """The run cannot start: a bad stack config or mission file, or a scenario whose site is
+    not the mission's (the message names the files and what differs)."""
+
+
+def check_site(opts: SitlOptions) -> RunSite:
+    """The mission file of the run (``opts.mission_path`` or the stack config's) against the
+    scenario; raises :class:`SiteError` when they differ (unless ``opts.survey_error``)."""
+    from .config.mission import load_mission
+    from .config.stack import load_stack
+    from .core.validate import ConfigError
+    from .logging.sitl_log import SitlLogError, resolved_scenario_text
+
+    try:
+        stack = load_stack(opts.stack_path)
+        if stack.mission is None:
+            raise SiteError(f"{opts.stack_path}: mission: missing section (SITL flies a mission)")
+        path = Path(opts.mission_path or stack.mission.mission_file)
+        mission = load_mission(path)
+        text = resolved_scenario_text(opts.scenario, opts.seed)
+    except (ConfigError, SitlLogError) as e:
+        raise SiteError(str(e)) from None
+    diff = site_differences(mission, yaml.safe_load(text))
+    if diff and not opts.survey_error:
+        raise SiteError(
+            f"the scenario {opts.scenario} simulates another site than the mission file {path} "
+            f"describes ({'; '.join(diff)}; mission vs scenario): the stack would fly, map and "
+            "report one pipe and the simulator hold another. Make the scenario's pipe the "
+            "mission's (or plan the mission for the scenario's), or pass --survey-error to fly "
+            "a survey that is wrong on purpose"
+        )
+    return RunSite(path, text, tuple(diff))
+
+
 def write_run_config(
-    stack_path: Path, ready: dict, out: Path, mocap_port: int, cpu: int = -1
+    stack_path: Path,
+    ready: dict,
+    out: Path,
+    mocap_port: int,
+    cpu: int = -1,
+    mission_path: Path | None = None,
 ) -> Path:
     """The run's stack.yaml in ``out``: the repository's, pointed at the simulator (and, on
-    the wall clock, the loop on ``cpu``)."""
+    the wall clock, the loop on ``cpu``); with ``mission_path``, the mission file copied to
+    ``out/mission.yaml`` and flown from there (the run's folder keeps the survey it used)."""
     data = yaml.safe_load(stack_path.read_text())
+    if mission_path is not None:
+        copy = out / "mission.yaml"
+        if Path(mission_path).resolve() != copy.resolve():
+            shutil.copyfile(mission_path, copy)
+        data["mission"]["mission_file"] = str(copy)
     if cpu >= 0:
         data["executive"]["cpu"] = cpu
     links = data["links"]
@@ -125,9 +234,19 @@ class SitlOptions:
     realtime: bool  # wall clock instead of lockstep
     stack_path: Path  # the stack.yaml the run's config is made from
     robot_path: Path
+    mission_path: Path | None = None  # None: the stack config's mission.mission_file
+    survey_error: bool = False  # fly although the scenario's site is not the mission's
 
 
 def run_sitl(opts: SitlOptions, out_dir: Path | None = None) -> int:
+    try:
+        site = check_site(opts)
+    except SiteError as e:
+        print(f"sitl: cannot start: {e}", file=sys.stderr)
+        return 2
+    if site.differences:
+        print(f"sitl: --survey-error: the scenario's site differs from the mission's "
+              f"({'; '.join(site.differences)})", file=sys.stderr)  # fmt: skip
     run_dir = out_dir or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
     run_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
@@ -135,7 +254,7 @@ def run_sitl(opts: SitlOptions, out_dir: Path | None = None) -> int:
         (run_dir / "firmware_sim.log").open("w") as sim_log,
         (run_dir / "flightstack.log").open("w") as stack_log,
     ):
-        run = _run(opts, run_dir, sim_log, stack_log)
+        run = _run(opts, run_dir, sim_log, stack_log, site.mission_path)
     wall_s = time.monotonic() - t0
     for name in ("firmware_sim.log", "flightstack.log"):
         for line in (run_dir / name).read_text().strip().splitlines()[-3:]:
@@ -166,7 +285,7 @@ def _cpu_s(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _run(opts: SitlOptions, run_dir: Path, sim_log, stack_log) -> RunResult:
+def _run(opts: SitlOptions, run_dir: Path, sim_log, stack_log, mission_path: Path) -> RunResult:
     from .sitl_progress import MissionWatch
 
     scenario, seed, duration_s, realtime = opts.scenario, opts.seed, opts.duration_s, opts.realtime
@@ -209,7 +328,7 @@ def _run(opts: SitlOptions, run_dir: Path, sim_log, stack_log) -> RunResult:
         ready = json.loads(ready_file.read_text())
         result.scenario = str(ready.get("scenario", scenario))
         result.seed = ready.get("seed", seed)
-        cfg = write_run_config(stack_path, ready, run_dir, mocap_port, cpu)
+        cfg = write_run_config(stack_path, ready, run_dir, mocap_port, cpu, mission_path)
         run_cfg = yaml.safe_load(cfg.read_text())
         stack_cmd = [sys.executable, "-m", "flightstack.cli", "run", "--config", str(cfg)]
         if not realtime:

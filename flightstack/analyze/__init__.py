@@ -38,11 +38,13 @@ def analyze(
     out_dir: str | Path,
     config_path: str | Path | None = None,
     calibration_path: str | Path | None = None,
+    mission_path: str | Path | None = None,
 ) -> AnalyzeResult:
-    """Analyse one log into ``out_dir`` (created). Raises :class:`LogFormatError`,
+    """Analyse one log into ``out_dir`` (created). The survey is the log's (the mission file
+    the run flew) unless ``mission_path`` is given. Raises :class:`LogFormatError`,
     :class:`~flightstack.core.validate.ConfigError`."""
     from . import figures, outputs
-    from .weld_report import analyze_inspection, inspection_settings
+    from .weld_report import analyze_inspection, inspection_settings, site_survey
 
     source = open_log(log) if isinstance(log, (str, Path)) else log
     out = Path(out_dir)
@@ -52,7 +54,8 @@ def analyze(
         None if config_path is None else Path(config_path),
         None if calibration_path is None else Path(calibration_path),
     )
-    a = analyze_inspection(source, cfg, cal)
+    site = site_survey(source, None if mission_path is None else Path(mission_path))
+    a = analyze_inspection(source, cfg, cal, site)
     files = [out / "weld_map.json", out / "weld_points.csv"]
     data = outputs.write_weld_map(a, files[0])
     outputs.write_points_csv(a, files[1])

@@ -22,6 +22,12 @@ def add_analyze_parser(sub) -> None:
     p.add_argument(
         "--calibration", type=Path, default=None, help="EC calibration file; default: the log's"
     )
+    p.add_argument(
+        "--mission",
+        type=Path,
+        default=None,
+        help="mission file whose pipe is the survey (kind: mission); default: the log's",
+    )
     p.set_defaults(func=run_analyze)
 
 
@@ -30,7 +36,7 @@ def run_analyze(args: argparse.Namespace) -> int:
     from . import LogFormatError, analyze
 
     try:
-        result = analyze(args.log, args.out, args.config, args.calibration)
+        result = analyze(args.log, args.out, args.config, args.calibration, args.mission)
     except (LogFormatError, ConfigError) as e:
         print(f"flightstack analyze: {e}", file=sys.stderr)
         return 2

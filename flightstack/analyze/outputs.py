@@ -57,11 +57,14 @@ def weld_map(a: InspectionAnalysis) -> dict:
         "log": a.log_name,
         "conventions": CONVENTIONS,
         "survey": {
-            "center_W_m": list(a.cfg.pipe.center_W_m),
-            "axis_yaw_rad": a.cfg.pipe.axis_yaw_rad,
-            "axis_pitch_rad": a.cfg.pipe.axis_pitch_rad,
-            "diameter_m": a.cfg.pipe.diameter_m,
-            "length_m": a.cfg.pipe.length_m,
+            "mission_file": a.site.mission_file,
+            "mission": a.site.mission,
+            "center_W_m": list(a.site.pipe.center_W_m),
+            "axis_yaw_rad": a.site.pipe.axis_yaw_rad,
+            "axis_pitch_rad": a.site.pipe.axis_pitch_rad,
+            "diameter_m": a.site.pipe.diameter_m,
+            "length_m": a.site.pipe.length_m,
+            "ground_z_m": a.site.site.ground_z_m,
         },
         "thresholds": {
             "liftoff_max_cal": a.thresholds.liftoff_max_cal,
@@ -219,9 +222,15 @@ def report_markdown(
             f"max {_mm(e['max_m'])} ({e['measure']}).",
             "",
         ]
+    sv = data["survey"]
     lines += [
         "## Samples",
         "",
+        f"- Survey (the pipe of mission `{sv['mission']}`, `{sv['mission_file']}`): diameter "
+        f"{sv['diameter_m'] * 1e3:.0f} mm, length {sv['length_m'] * 1e3:.0f} mm, centre "
+        f"[{', '.join(f'{v:.3f}' for v in sv['center_W_m'])}] m, axis yaw "
+        f"{math.degrees(sv['axis_yaw_rad']):.1f}°, pitch "
+        f"{math.degrees(sv['axis_pitch_rad']):.1f}°.",
         f"- EC samples: {s['ec']} ({s['invalid']} invalid), in contact {s['contact']} "
         f"({100 * s['contact'] / max(s['ec'], 1):.1f} %), on the weld {s['weld']}; "
         f"decisions from {origin}.",

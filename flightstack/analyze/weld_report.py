@@ -3,8 +3,10 @@
 Inputs, from the log (:mod:`.logsource`): ``ec/raw`` (the instrument's samples), ``ec/features``
 (the onboard decisions; recomputed from ``ec/raw`` with the calibration when absent), ``ee``
 (the end-effector estimate), optionally ``ref`` and ``state`` (the figures), ``truth`` and
-``meta['truth']['weld_plane']`` (simulation). The inspection section (thresholds, pipe survey,
-weld-map parameters) and the calibration come from the log's ``meta`` unless given.
+``meta['truth']['weld_plane']`` (simulation). The inspection section (thresholds, weld-map
+parameters), the calibration and the survey (the pipe whose coordinates the weld map is in:
+the mission file's, ``meta['survey']``, :func:`site_survey`) come from the log's ``meta``
+unless given.
 """
 
 from __future__ import annotations
@@ -15,11 +17,18 @@ from pathlib import Path
 import numpy as np
 
 from ..config.inspection import (
+    SITE_KEYS,
     InspectionConfig,
     calibration_from_mapping,
     inspection_from_mapping,
     load_calibration,
     load_inspection,
+)
+from ..config.mission import (
+    SurveyRecord,
+    load_mission,
+    survey_from_mapping,
+    survey_record,
 )
 from ..estimation.health import UNHEALTHY, Flag
 from ..inspection import (
@@ -55,6 +64,7 @@ EE_UNUSABLE = int(UNHEALTHY | Flag.EE_NOT_INITIALISED | Flag.EE_STALE)
 class InspectionAnalysis:
     log_name: str
     cfg: InspectionConfig
+    site: SurveyRecord  # the survey as recorded (mission file, pipe, site)
     survey: PipeSurvey
     thresholds: Thresholds
     calibration: Calibration | None
@@ -86,7 +96,10 @@ def inspection_settings(
     if config_path is not None:
         cfg = load_inspection(config_path)
     elif "inspection" in source.meta:
-        cfg = inspection_from_mapping(source.meta["inspection"], f"{source.name}: meta.inspection")
+        section = source.meta["inspection"]
+        if isinstance(section, dict):  # a log from before the site moved to the mission file
+            section = {k: v for k, v in section.items() if k not in SITE_KEYS}
+        cfg = inspection_from_mapping(section, f"{source.name}: meta.inspection")
     else:
         raise LogFormatError(
             f"{source.name}: the log carries no inspection section; pass --config with one"
@@ -102,6 +115,22 @@ def inspection_settings(
     else:
         cal = None
     return cfg, cal
+
+
+def site_survey(source: LogSource, mission_path: Path | None = None) -> SurveyRecord:
+    """The survey the weld map's coordinates are taken in: the pipe of the mission file given,
+    else of the log's ``meta['survey']`` (the mission file the run flew, as the logger kept
+    it). Raises :class:`LogFormatError` for a log without one, ConfigError for a bad one."""
+    if mission_path is not None:
+        return survey_from_mapping(
+            survey_record(load_mission(mission_path), mission_path), str(mission_path)
+        )
+    if "survey" in source.meta:
+        return survey_from_mapping(source.meta["survey"], f"{source.name}: meta.survey")
+    raise LogFormatError(
+        f"{source.name}: the log carries no survey (the mission file's pipe: logged by a "
+        "daemon with a mission section); pass --mission with the mission file it flew"
+    )
 
 
 def _truth_plane(source: LogSource) -> WeldPlane | None:
@@ -135,10 +164,15 @@ def _decisions(source: LogSource, cal: Calibration | None, thr: Thresholds):
 
 
 def analyze_inspection(
-    source: LogSource, cfg: InspectionConfig, cal: Calibration | None
+    source: LogSource,
+    cfg: InspectionConfig,
+    cal: Calibration | None,
+    site: SurveyRecord | None = None,
 ) -> InspectionAnalysis:
+    """The analysis; ``site`` None: the log's own survey (:func:`site_survey`)."""
+    site = site_survey(source) if site is None else site
     thr = thresholds_from(cfg.thresholds)
-    survey = pipe_survey(cfg.pipe)
+    survey = pipe_survey(site.pipe)
     params = weld_map_params(cfg.weld_map)
     t, w, w_l, w_w, contact, weld, origin = _decisions(source, cal, thr)
     order = np.argsort(t, kind="stable")
@@ -167,6 +201,7 @@ def analyze_inspection(
     return InspectionAnalysis(
         log_name=source.name,
         cfg=cfg,
+        site=site,
         survey=survey,
         thresholds=thr,
         calibration=cal,

@@ -1,8 +1,11 @@
 """Schema of the ``inspection:`` section of ``config/stack.yaml``, and the EC calibration file.
 
 The section: the acceptance thresholds (calibrated units; defaults the paper's 15 and 1.4),
-the calibration file the ``ec`` task loads, the calibration procedure's limits, the pipe
-survey (pipe coordinates of the weld map) and the weld-map parameters.
+the calibration file the ``ec`` task loads, the calibration procedure's limits and the
+weld-map parameters. The pipe (the survey the weld map's coordinates are taken in) is not
+here: the site is described once, in the mission file (``config/missions/*.yaml``, key
+``pipe``: :mod:`.mission`); a stack config that still carries ``inspection.pipe`` is an
+error naming both files (:func:`site_issues`).
 
 The calibration file (``kind: ec_calibration``) is YAML written by :func:`save_calibration`:
 the instrument settings it is valid for, the date, the basis (null, lift-off and weld
@@ -78,17 +81,6 @@ class CalibrationProcedureConfig:
 
 
 @dataclass(frozen=True)
-class PipeSurveyConfig:
-    center_W_m: Vec = param("m", -100.0, 100.0, "pipe centre on its axis", shape=(3,))
-    axis_yaw_rad: float = param(
-        "rad", -math.pi - 1e-6, math.pi + 1e-6, "x_P = Rz(yaw) Ry(pitch) x_W"
-    )
-    axis_pitch_rad: float = param("rad", -0.5 * math.pi - 1e-6, 0.5 * math.pi + 1e-6, "axis pitch")
-    diameter_m: float = positive("m", 10.0, "outer diameter")
-    length_m: float = positive("m", 100.0, "length")
-
-
-@dataclass(frozen=True)
 class WeldMapConfig:
     max_pose_gap_s: float = positive("s", 1.0, "a weld sample needs pose estimates this close")
     crossing_gap_s: float = positive("s", 10.0, "a longer pause between weld samples: new crossing")
@@ -103,7 +95,6 @@ class InspectionConfig:
     raw_queue_depth: int = param("-", 4, 10**4, "EC samples buffered between two ec runs")
     thresholds: ThresholdsConfig
     calibration: CalibrationProcedureConfig
-    pipe: PipeSurveyConfig
     weld_map: WeldMapConfig
 
     def __post_init__(self) -> None:
@@ -111,12 +102,86 @@ class InspectionConfig:
             raise ValueError("calibration_file: expected a path")
 
 
+# Keys of the inspection section that belong to the site, described in the mission file only.
+SITE_KEYS = ("pipe",)
+
+
+def site_issues(stack: Any, file: str) -> list[ConfigIssue]:
+    """Problems of a stack config mapping (``file``) that describes the site itself.
+
+    ``inspection.pipe`` (the survey the weld map used before it moved to the mission file) is
+    an error naming this file and the mission file the stack flies (``mission.mission_file``),
+    with the keys in which the two pipes differ when the mission file can be read.
+    """
+    if not isinstance(stack, dict) or not isinstance(stack.get("inspection"), dict):
+        return []
+    run = stack.get("mission")
+    mission_file = run.get("mission_file") if isinstance(run, dict) else None
+    return _section_site_issues(stack["inspection"], file, "inspection.", mission_file)
+
+
+def _section_site_issues(
+    section: dict, file: str, prefix: str, mission_file: str | None
+) -> list[ConfigIssue]:
+    out = []
+    for key in SITE_KEYS:
+        if key not in section:
+            continue
+        where = (
+            f"the mission file {mission_file} (its key '{key}')"
+            if mission_file
+            else f"the mission file (kind: mission, its key '{key}')"
+        )
+        msg = (
+            f"the site is described once, in {where}, which the planner, the mission and "
+            f"the weld map all read: remove inspection.{key} from {file}"
+        )
+        diff = _differences(section[key], mission_file, key)
+        if diff:
+            msg += f" (the two differ: {diff})"
+        out.append(ConfigIssue(file, f"{prefix}{key}", msg))
+    return out
+
+
+def _differences(here: Any, mission_file: str | None, key: str) -> str:
+    """``name here vs there`` for the keys in which ``here`` and the mission file's differ."""
+    if not mission_file or not isinstance(here, dict):
+        return ""
+    try:
+        there = read_yaml(mission_file)
+    except ConfigError:
+        return ""
+    there = there.get(key) if isinstance(there, dict) else None
+    if not isinstance(there, dict):
+        return ""
+    diff = [f"{k} {here.get(k)} vs {there.get(k)}" for k in sorted(set(here) | set(there))
+            if here.get(k) != there.get(k)]  # fmt: skip
+    return "; ".join(diff)
+
+
 def inspection_from_mapping(data: Any, file: str = "<mapping>") -> InspectionConfig:
+    if isinstance(data, dict) and any(k in data for k in SITE_KEYS):
+        issues = _section_site_issues(data, file, "", None)
+        rest = {k: v for k, v in data.items() if k not in SITE_KEYS}
+        try:
+            from_mapping(InspectionConfig, rest, file)
+        except ConfigError as e:
+            issues += e.issues
+        raise ConfigError(issues)
     return from_mapping(InspectionConfig, data, file)
 
 
 def load_inspection(path: str | Path) -> InspectionConfig:
     """The ``inspection`` section of a YAML file (``config/stack.yaml``)."""
+    data = read_yaml(path)
+    issues = site_issues(data, str(path))
+    if issues:
+        rest = {k: v for k, v in data["inspection"].items() if k not in SITE_KEYS}
+        try:
+            from_mapping(InspectionConfig, rest, f"{path}: inspection")
+        except ConfigError as e:
+            issues += e.issues
+        raise ConfigError(issues)
     return load_section(InspectionConfig, path, "inspection")
 
 

@@ -6,6 +6,11 @@ slid over the surface, where the robot hovers before and after, and how the plan
 (``flightstack plan``) resolves the robot's redundancy. It never holds what the inspection
 must find (the weld's position).
 
+**The site is described here only** (``pipe``, ``site``): the planner, the mission task, the
+inspection's weld map and report read it from this file, and the flight log keeps it as
+``meta['survey']`` (:func:`survey_record`, read back by :func:`survey_from_mapping`), so that
+``flightstack analyze`` takes the weld map's coordinates from the survey the run flew.
+
 Pipe coordinates (as in ``flightstack/inspection/pipe.py``): frame P with ``x_P`` along the
 axis, ``R_W_P = Rz(axis_yaw) Ry(axis_pitch)``; **axial position** along ``x_P`` from the
 pipe's centre, **angle** ``atan2(y_P, z_P)``: 0 deg on the top of a horizontal pipe, +90 deg
@@ -16,11 +21,11 @@ works in radians.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
-from ..core.validate import load_yaml, param, positive
+from ..core.validate import from_mapping, load_yaml, param, positive
 
 Vec = tuple[float, ...]
 
@@ -264,3 +269,41 @@ class MissionConfig:
 def load_mission(path: str | Path) -> MissionConfig:
     """Load and validate a mission file; raise ConfigError naming the file and every bad key."""
     return load_yaml(MissionConfig, path, strip=("kind",))
+
+
+# ---- the survey a run used, as its flight log keeps it ------------------------------------
+
+
+@dataclass(frozen=True)
+class SurveyRecord:
+    """The site of a run (``meta['survey']`` of its flight log): the mission file's."""
+
+    mission_file: str = param("-", doc="the mission file the site was read from")
+    mission: str = param("-", doc="the mission's name")
+    pipe: PipeSurveyConfig
+    site: SiteConfig
+
+
+def survey_record(mission: MissionConfig, mission_file: str | Path) -> dict[str, Any]:
+    """The JSON-able record of the site of ``mission`` (read from ``mission_file``)."""
+    pipe = asdict(mission.pipe)
+    pipe["center_W_m"] = list(pipe["center_W_m"])
+    return {
+        "mission_file": str(mission_file),
+        "mission": mission.name,
+        "pipe": pipe,
+        "site": asdict(mission.site),
+    }
+
+
+def pipe_text(pipe: PipeSurveyConfig) -> str:
+    """The pipe on one line (a plan file's ``pipe`` metadata: the survey it was planned for)."""
+    d = asdict(pipe)
+    return " ".join(
+        f"{k}={list(v) if isinstance(v, tuple) else v!r}".replace(" ", "") for k, v in d.items()
+    )
+
+
+def survey_from_mapping(data: Any, file: str = "<mapping>") -> SurveyRecord:
+    """A survey record checked like a config file (errors name ``file`` and the key)."""
+    return from_mapping(SurveyRecord, data, file)

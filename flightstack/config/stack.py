@@ -11,13 +11,13 @@ from pathlib import Path
 from typing import Literal
 
 from ..core.executive import TaskTiming
-from ..core.validate import from_mapping, param, read_yaml
+from ..core.validate import ConfigError, from_mapping, param, read_yaml
 from ..core.zenoh_session import EndpointError, check_endpoint
 from .control import ControlConfig
 from .estimation import EstimationConfig
 from .flight import FlightConfig
 from .gcs import GcsConfig
-from .inspection import InspectionConfig
+from .inspection import SITE_KEYS, InspectionConfig, site_issues
 from .links import LinksConfig
 from .logging import LoggingConfig
 from .mission_run import MissionRunConfig
@@ -94,7 +94,19 @@ class StackConfig:
 
 
 def load_stack(path: str | Path) -> StackConfig:
+    """Load and check ``config/stack.yaml``; raise ConfigError naming the file and every bad
+    key. The site (the pipe) is the mission file's: ``inspection.pipe`` here is an error
+    naming both files (:func:`.inspection.site_issues`)."""
     data = read_yaml(path)
-    if isinstance(data, dict):
-        data = {k: v for k, v in data.items() if k != "kind"}
-    return from_mapping(StackConfig, data, str(path))
+    if not isinstance(data, dict):
+        return from_mapping(StackConfig, data, str(path))
+    data = {k: v for k, v in data.items() if k != "kind"}
+    issues = site_issues(data, str(path))
+    if not issues:
+        return from_mapping(StackConfig, data, str(path))
+    rest = {k: v for k, v in data["inspection"].items() if k not in SITE_KEYS}
+    try:
+        from_mapping(StackConfig, {**data, "inspection": rest}, str(path))
+    except ConfigError as e:
+        issues += e.issues
+    raise ConfigError(issues)

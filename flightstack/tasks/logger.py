@@ -19,6 +19,10 @@ Each run takes the new messages (from one bus queue per topic, decimated to the 
 see :mod:`flightstack.logging.recorder`), encodes them as ULog records and hands one chunk to the
 writer thread; the cost is this task's execution time in ``health/task/logger``. Parameters
 changed at run time (from the ground station) are recorded as ULog parameter changes.
+The log's header keeps the whole stack config (``config_yaml``) and, in a daemon that runs the
+mission task, the survey the run flies (``meta_json.survey``: the mission file's pipe and site,
+:func:`flightstack.config.mission.survey_record`), from which ``flightstack analyze`` takes
+the weld map's coordinates.
 ``shutdown`` records what is left and the final counters and closes the file (the executive
 calls it on stop: SIGTERM/SIGINT in ``flightstack run``), after every other task's shutdown
 (``shutdown_last``), so that the events of the links stopping are in the log.
@@ -32,6 +36,7 @@ import resource
 import time
 
 from ..config.logging import LoggingConfig
+from ..config.mission import survey_record
 from ..core.bus import Bus
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ComponentHealth, Event, ProcessStats
@@ -193,10 +198,14 @@ def make_logger_task(ctx, timing: TaskTiming) -> LoggerTask:
     """Factory for ``app.TASK_FACTORIES['logger']`` (needs ``ctx.bus``)."""
     cfg: LoggingConfig = ctx.cfg.logging
     params = shared_parameters(ctx)
+    # The survey the run flies (the mission file's pipe and site), read back by analyze.
+    meta = None
+    if "mission" in ctx.cfg.tasks and ctx.mission() is not None:
+        meta = {"survey": survey_record(ctx.mission(), ctx.cfg.mission.mission_file)}
     recorder = ctx._driver(
         f"flight log ({cfg.directory})",
         lambda: build_recorder(
-            ctx.bus, cfg, ctx.cfg, timing.rate_hz, params, "sim" if ctx.lockstep else "wall"
+            ctx.bus, cfg, ctx.cfg, timing.rate_hz, params, "sim" if ctx.lockstep else "wall", meta
         ),
     )
     return LoggerTask(

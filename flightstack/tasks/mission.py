@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config.mission import MissionConfig, load_mission
+from ..config.mission import MissionConfig, pipe_text
 from ..config.mission_run import MissionRunConfig
 from ..control.flight_sequence import MOTORS_ON, Command
 from ..core.bus import Bus
@@ -511,6 +511,11 @@ def load_plan(cfg: MissionRunConfig, mission: MissionConfig, ctx) -> LoadedPlan:
                 f"mission.plan_file {cfg.plan_file}: planned for mission "
                 f"'{meta.get('mission')}', not '{mission.name}' ({cfg.mission_file})"
             )
+        if "pipe" in meta and meta["pipe"] != pipe_text(mission.pipe):
+            raise MissionSetupError(
+                f"mission.plan_file {cfg.plan_file}: planned for the pipe {meta['pipe']}, not "
+                f"the one of {cfg.mission_file} ({pipe_text(mission.pipe)}): plan it again"
+            )
         names = {}
         for item in meta.get("segments", "").split(";"):
             k, sep, v = item.partition("=")
@@ -543,7 +548,7 @@ def make_mission_task(ctx, timing: TaskTiming) -> MissionTask:
     cfg = ctx.cfg.mission
     if cfg is None:
         raise MissionSetupError("config tasks.mission: the stack config has no mission section")
-    mission = load_mission(cfg.mission_file)
+    mission = ctx.mission()  # the one site description, as the logger keeps it
     plan = load_plan(cfg, mission, ctx)
     links = ctx.cfg.links
     expected = {

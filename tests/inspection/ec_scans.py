@@ -375,11 +375,14 @@ def recording_meta(rec: Recording, cal) -> dict:
     import yaml
 
     from flightstack.config.inspection import calibration_to_mapping
+    from flightstack.config.mission import load_mission, survey_record
     from flightstack.inspection import Thresholds
 
     section = yaml.safe_load(INSPECTION_YAML.read_text())["inspection"]
+    mission = ROOT / "config" / "missions" / "pipe_weld.yaml"  # the nominal scenario's pipe
     return {
         "inspection": section,
+        "survey": survey_record(load_mission(mission), "config/missions/pipe_weld.yaml"),
         "calibration": calibration_to_mapping(cal, Thresholds()),
         "truth": {
             "weld_plane": {

@@ -39,7 +39,7 @@ def test_shipped_section_has_the_papers_thresholds(cfg):
         (("thresholds", "weld_min_cal"), -1.0, "thresholds.weld_min_cal: value -1.0 out of range"),
         (("calibration", "min_samples"), 2.5, "calibration.min_samples: expected an integer"),
         (("calibration", "contact_gap_max_m"), 0.002, "calibration.contact_gap_max_m"),
-        (("pipe", "center_W_m"), [1.0, 2.0], "pipe.center_W_m: expected a list of 3"),
+        (("weld_map", "min_crossings"), 1, "weld_map.min_crossings: value 1 out of range"),
         (("weld_map", "min_crosings"), 2, "weld_map.min_crosings: unknown key (did you mean"),
         (("calibration_file",), "", "calibration_file: expected a path"),
     ],

@@ -123,7 +123,8 @@ def test_contact_lost_reapproaches_once_then_aborts(tmp_path):
     # the robot along the pass (+x_P): 1 cm further along the pass the surface has receded
     # beyond the planned 1 cm push. (Turned the other way, towards the robot, the compliant
     # holder and the dead-zone integral keep the contact: the pass ends in contact.)
-    f = fly(tmp_path, scenario={"pipe": {"center_W_m": [1.808, 0.0, 1.2], "axis_yaw_rad": 1.4708}})
+    true_pipe = {"center_W_m": [1.808, 0.0, 1.2], "axis_yaw_rad": 1.4708}
+    f = fly(tmp_path, scenario={"pipe": true_pipe}, survey_error=True)
     t_re = f.event_time("re-approach 1/1")
     assert phase_at(f, t_re - 0.05) == "scan"
     reason = f.metrics["outcome"].removeprefix("aborted: ")
