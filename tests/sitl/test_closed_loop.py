@@ -287,9 +287,10 @@ def fly_six_dof(make) -> Run:
     return run
 
 
-# The pipe of the nominal scenario (config/scenarios/nominal.yaml, inspection.pipe): axis along
-# y_W at x = 1.8 m, z = 1.2 m, diameter 0.4 m; the robot faces it. Contact point: the side of
-# the pipe facing the robot, on its horizontal diameter; the surface normal into the pipe +x_W.
+# The pipe of the nominal scenario (config/scenarios/nominal.yaml; the mission file
+# config/missions/pipe_weld.yaml surveys the same): axis along y_W at x = 1.8 m, z = 1.2 m,
+# diameter 0.4 m; the robot faces it. Contact point: the side of the pipe facing the robot, on
+# its horizontal diameter; the surface normal into the pipe +x_W.
 PIPE_CONTACT_W = np.array([1.6, 0.0, 1.2])
 NORMAL_IN_W = np.array([1.0, 0.0, 0.0])
 PUSH_DEPTH_M = 0.01
