@@ -128,8 +128,8 @@ def site_survey(source: LogSource, mission_path: Path | None = None) -> SurveyRe
     if "survey" in source.meta:
         return survey_from_mapping(source.meta["survey"], f"{source.name}: meta.survey")
     raise LogFormatError(
-        f"{source.name}: the log carries no survey (the mission file's pipe: logged by a "
-        "daemon with a mission section); pass --mission with the mission file it flew"
+        f"{source.name}: the log carries no survey (the mission file's pipe, logged by a "
+        "daemon that runs the mission task); pass --mission with the mission file it flew"
     )
 
 

@@ -7,7 +7,8 @@ import json
 
 import numpy as np
 import pytest
-from ec_scans import recording_meta, recording_topics, run_ec_task
+import yaml
+from ec_scans import ROOT, recording_meta, recording_topics, run_ec_task
 
 from flightstack.analyze import NpzLogSource, open_log, write_npz_log
 from flightstack.analyze.cli import main
@@ -95,3 +96,34 @@ def test_flagged_end_effector_estimates_are_not_used_for_positions(log, tmp_path
     a = analyze_inspection(open_log(tmp_path / "flagged.npz"), cfg, cal)
     assert a.n_ee_unusable == int(stale.sum())
     assert a.points.n_no_pose == t0.size and a.line.n_crossings == 3
+
+
+def test_the_survey_is_the_logs_or_the_mission_file_given(log, tmp_path, capsys):
+    src = NpzLogSource(log)
+    topics = {t: dict(src.topic(t)) for t in src.topics()}
+    cfg, cal = inspection_settings(src, None, None)
+    base = analyze_inspection(src, cfg, cal)
+    assert base.site.mission == "pipe_weld" and base.survey.radius_m == 0.2
+    # a log from before the site moved to the mission file: inspection.pipe, no survey
+    old_meta = {k: v for k, v in src.meta.items() if k != "survey"}
+    old_meta["inspection"] = dict(old_meta["inspection"], pipe=dict(src.meta["survey"]["pipe"]))
+    write_npz_log(tmp_path / "old.npz", topics, old_meta)
+    assert main([str(tmp_path / "old.npz"), "--out", str(tmp_path / "o")]) == 2
+    assert "carries no survey" in capsys.readouterr().err
+    # ... given its mission file, it is analysed as the log that has it
+    mission = tmp_path / "pipe_weld.yaml"
+    shipped = ROOT / "config" / "missions" / "pipe_weld.yaml"
+    mission.write_text(shipped.read_text())
+    old = str(tmp_path / "old.npz")
+    assert main([old, "--out", str(tmp_path / "o"), "--mission", str(mission)]) == 0
+    data = json.loads((tmp_path / "o" / "weld_map.json").read_text())
+    assert data["survey"]["mission_file"] == str(mission)
+    assert data["weld_line"]["axial_ref_m"] == pytest.approx(base.line.axial_ref_m)
+    # another pipe given: the weld map is in its coordinates (here 10 cm along the axis)
+    moved = yaml.safe_load(shipped.read_text())
+    moved["pipe"]["center_W_m"] = [1.8, 0.1, 1.2]
+    mission.write_text(yaml.safe_dump(moved, sort_keys=False))
+    code = main([str(log), "--out", str(tmp_path / "m"), "--mission", str(mission)])
+    assert code == 0
+    line = json.loads((tmp_path / "m" / "weld_map.json").read_text())["weld_line"]
+    assert line["axial_ref_m"] == pytest.approx(base.line.axial_ref_m - 0.1, abs=1e-6)
