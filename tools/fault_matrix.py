@@ -101,13 +101,6 @@ _LINK_REASONS = {
     "motors": ("motor lost", "motor telemetry lost", "tk3 link lost", "estimator unhealthy"),
     "servos": ("arm fault",),
 }
-IMU_CUT = (
-    "without IMU frames there is no estimate to fly on: the tk3 sequencer stops the motors "
-    "after links.tk3.imu_timeout_s (0.5 s), as the LAAS rotorcraft component does. In "
-    "lockstep the IMU is also the stack's clock: it stops with the frames, the board's "
-    "watchdog (slowest speed after 0.5 s) brings the vehicle down and the daemon ends on its "
-    "lockstep timeout, so the log ends 'incomplete'"
-)
 
 
 FIVE_ROTORS = (
@@ -128,17 +121,15 @@ def catalogue() -> list[Fault]:
             if label == "mocap_ee" and kind in ("delayed", "garbage"):
                 continue  # they act on the whole stream: the rows of mocap_othex
             mag = {"noisy": NOISY[device], "delayed": DELAY_S, "garbage": 1.0}.get(kind, 0.0)
-            cut = device == "imu" and kind == "off"
             out.append(
                 Fault(
                     f"{label}_{kind}", device, kind, index, mag,
                     duration_s=BURST_S if kind == "garbage" else SUSTAINED_S,
-                    reasons=_LINK_REASONS[device] + (("incomplete:",) if cut else ()),
+                    reasons=_LINK_REASONS[device],
                     # tk3 frames keep their framing under garbage (the judge sees the
                     # values); on the other links p = 1 is the link lost for a second,
                     # which their loss failsafe (0.3 s) answers
                     ride_through=kind == "garbage" and device in ("imu", "motors"),
-                    motor_cut=IMU_CUT if cut else "",
                 )
             )  # fmt: skip
     out.append(Fault("motor_stall", "motors", "stall", 0, reasons=("motor lost",),

@@ -116,7 +116,7 @@ class MocapOnlyEstimator:
         )
         self.f_R = np.zeros(3)  # the wrench acting now: the commanded one through the motor lag
         self.tau_R = np.zeros(3)
-        self._t_wrench_s = math.nan
+        self.t_wrench_s = math.nan
         self._wrench_known = False
         self._nis: deque[float] = deque(maxlen=cfg.window)
         self.reset()
@@ -144,12 +144,12 @@ class MocapOnlyEstimator:
         if not self._wrench_known:
             self.f_R, self.tau_R = f, tau
             self._wrench_known = True
-        elif t_s > self._t_wrench_s:
-            k = 1.0 - math.exp(-(t_s - self._t_wrench_s) / self.tau_motor)
+        elif t_s > self.t_wrench_s:
+            k = 1.0 - math.exp(-(t_s - self.t_wrench_s) / self.tau_motor)
             self.f_R = self.f_R + k * (self._f_cmd - self.f_R)
             self.tau_R = self.tau_R + k * (self._tau_cmd - self.tau_R)
         self._f_cmd, self._tau_cmd = f, tau
-        self._t_wrench_s = t_s
+        self.t_wrench_s = t_s
 
     def pose(self, t_s: float, p_W_M, q_W_M) -> bool:
         """Fuse a tracked vehicle pose captured at ``t_s``; False if it was gated out (or out

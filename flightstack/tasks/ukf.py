@@ -113,7 +113,7 @@ class UkfTask(Task):
             judge.sample(m.gyro_R, m.acc_R)
             self._imu_count += 1
         w = self.sub_wrench.get()
-        if w is not None:
+        if w is not None and w.t_sample_s != alt.t_wrench_s:  # (500 Hz: new every other tick)
             alt.wrench(w.t_sample_s, w.f_R_achieved, w.tau_R_achieved)
         for m in self.q_arm.drain():
             if not (m.ok and ee.arm_sample(m.t_sample_s, m.q_motor, m.v_motor)):
