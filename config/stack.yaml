@@ -401,8 +401,12 @@ mission:
     motor_telemetry_s: 1.0    # s, (0, 60]: a motor's M stream below 80 % of its rate this long:
                               # land (it may have stopped; the tk3 link reports, never cuts)
     overrun_ratio_max: 0.2    # a fifth of the base periods missed (the executive fell
-    overrun_sustained_s: 2.0  # behind its clock) for 2 s. A task over its budget in an
-                              # on-time tick is counted in health, not a failsafe
+                              # behind its clock), or
+    overrun_stall_max_s: 0.02 # s, (0, 10]: a tick 20 ms late (ten control periods, half the
+                              # motors' 40 ms time constant on one command), in every
+    overrun_sustained_s: 2.0  # executive report for 2 s (report times: three reports in a row
+                              # at 1 s; a burst under 1 s never trips it). A task over its
+                              # budget in an on-time tick is counted in health, not a failsafe
     retreat_m: 0.10           # the probe 10 cm off the surface first
     retreat_hold_s: 2.0
     backoff_m: 0.30           # then 30 cm further, arm folded, and land

@@ -23,8 +23,10 @@ Definitions (``docs/mission.md``):
 - ``realtime``: the executive's own figures since start (``health/group/*``,
   ``health/task/*``, ``health/executive``, their last reports): per rate group the periods
   due and missed (``slip_ratio``) and the tick lateness p50/p99/max; per task its exec p99
-  and max against its budget (``over_budget``: the p99 above it), and the garbage
-  collections. On the wall clock ``sim_time_s`` is the plant's time (the truth's ``t_s``).
+  and max against its budget (``over_budget``: the p99 above it), the garbage
+  collections, and ``stall_max_us``: the longest stall of the loop (a tick's start lateness,
+  the periods it skipped included; the group lateness is counted after the skip, so it stays
+  under a period). On the wall clock ``sim_time_s`` is the plant's time (the truth's ``t_s``).
 """
 
 from __future__ import annotations
@@ -203,6 +205,8 @@ def realtime_figures(src: LogSource) -> dict[str, Any]:
         if "gc_runs" in ex:
             out["gc_runs"] = int(_last(ex, "gc_runs"))
             out["gc_max_us"] = float(_last(ex, "gc_max_us"))
+        if "stall_max_us" in ex:  # the longest stall of any report period
+            out["stall_max_us"] = float(np.max(ex["stall_max_us"]))
     return out
 
 

@@ -56,7 +56,12 @@ class FailsafeConfig:
     overrun_ratio_max: float = param(
         "-", 0.0, 1.0, "executive ticks late (slips) above this fraction ...", lo_open=True
     )
-    overrun_sustained_s: float = positive("s", 600.0, "... for this long: failsafe")
+    overrun_stall_max_s: float = positive(
+        "s", 10.0, "... or a tick started this late (the loop away from its schedule) ..."
+    )
+    overrun_sustained_s: float = positive(
+        "s", 600.0, "... in every executive report over this long (report times): failsafe"
+    )
     log_failure: Literal["land", "continue"] = param(
         "-", doc="a flight-log write failure in flight: land (failsafe) or continue (warning)"
     )

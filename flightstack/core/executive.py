@@ -8,7 +8,15 @@ executive measures exactly that: per task, execution time (min/mean/max/p99), st
 overruns (runs over budget) and slips (periods missed), and the load of the whole. Statistics
 are published on ``health/task/<name>`` (one task per tick, round-robin, so that reporting
 never costs one tick much) and ``health/executive``, followed by the bus's per-topic
-counters on ``health/topic/<topic>``.
+counters on ``health/topic/<topic>``. Each report period begins with ``health/executive``
+(the overrun failsafe's input); the reports then go out one per tick that runs, so a tick
+skipped on the wall clock delays them and never drops one.
+
+**Stalls.** On the wall clock a tick's start lateness before the periods it fell behind are
+skipped is how long the loop was away from its schedule (a task that ran long, the thread
+descheduled): ``health/executive`` carries the longest of the report period
+(``stall_max_us``), which the share of periods missed alone does not show (one 40 ms stall
+per second misses 4 % of them).
 
 At start-up the wiring is checked: rates divide the base tick, every topic a task reads has a
 publisher (another task, or an input declared external), and a task creates publishers and
@@ -288,6 +296,10 @@ class Executive:
         self.gc_max_us = 0.0
         self._gc_was_enabled = False
         self._clock_started = False
+        self._report_cycle = -1  # report period (k // report_ticks) being reported
+        self._report_i = 0  # next report of that period
+        self.stall_max_s = 0.0  # the longest stall since start (wall clock)
+        self._window_stall_s = 0.0  # ... since the last executive report
 
     # ---- wiring -----------------------------------------------------------------------------
 
@@ -378,6 +390,10 @@ class Executive:
         t_start = time.perf_counter()
         if wall:
             late_s = t_start - t_tick
+            if late_s > self._window_stall_s:
+                self._window_stall_s = late_s
+                if late_s > self.stall_max_s:
+                    self.stall_max_s = late_s
             if late_s >= self.period_s:
                 # Fell behind by whole periods: skip them (counted as slips), never burst.
                 skipped = int(late_s / self.period_s)
@@ -489,40 +505,55 @@ class Executive:
         self._pub_event.publish(Event(t_s, t_s, severity=Event.ERROR, source=source, text=text))
 
     def _report(self, k: int, t_s: float) -> None:
-        phase = k % self.report_ticks
-        if phase < len(self._runs):
-            r = self._runs[phase]
+        """The next report of this report period: the executive's first, then each task's,
+        each rate group's and each topic's (one per tick, so that none costs a tick much)."""
+        cycle = k // self.report_ticks
+        if cycle != self._report_cycle:
+            self._report_cycle, self._report_i = cycle, 0
+        i = self._report_i
+        self._report_i += 1
+        if i == 0:
+            self._report_executive(t_s)
+            return
+        i -= 1
+        if i < len(self._runs):
+            r = self._runs[i]
             self._pub_stats[r.task.name].publish(r.report(t_s))
-        elif phase == len(self._runs):
-            now = time.perf_counter()
-            span = now - self._window_t0
-            filled = min(self.ticks, _RING)
-            self._pub_exec.publish(
-                ExecutiveStats(
-                    t_s,
-                    t_s,
-                    base_hz=self.base_hz,
-                    load=self._window_busy / span if span > 0 else 0.0,
-                    ticks=self.ticks,
-                    overruns=sum(r.overruns for r in self._runs),
-                    slips=self.ticks_skipped,
-                    tick_lateness_p99_us=float(np.percentile(self.tick_late_us[:filled], 99))
-                    if filled
-                    else 0.0,
-                    n_tasks=len(self._runs),
-                    clock=self.clock.kind,
-                    gc_runs=self.gc_runs,
-                    gc_max_us=self.gc_max_us,
-                )
-            )
-            self._window_t0, self._window_busy = now, 0.0
-            # the topics to report this period, one per tick from the next one on
-            self._topics_to_report = [t for t in self.bus.topics() if not t.startswith("health/")]
-        elif phase - len(self._runs) - 1 < len(self._groups):
-            self._report_group(self._groups[phase - len(self._runs) - 1], t_s)
-        elif phase - len(self._runs) - 1 - len(self._groups) < len(self._topics_to_report):
-            i = phase - len(self._runs) - 1 - len(self._groups)
+            return
+        i -= len(self._runs)
+        if i < len(self._groups):
+            self._report_group(self._groups[i], t_s)
+            return
+        i -= len(self._groups)
+        if i < len(self._topics_to_report):
             self._report_topic(self._topics_to_report[i], t_s)
+
+    def _report_executive(self, t_s: float) -> None:
+        now = time.perf_counter()
+        span = now - self._window_t0
+        filled = min(self.ticks, _RING)
+        self._pub_exec.publish(
+            ExecutiveStats(
+                t_s,
+                t_s,
+                base_hz=self.base_hz,
+                load=self._window_busy / span if span > 0 else 0.0,
+                ticks=self.ticks,
+                overruns=sum(r.overruns for r in self._runs),
+                slips=self.ticks_skipped,
+                tick_lateness_p99_us=float(np.percentile(self.tick_late_us[:filled], 99))
+                if filled
+                else 0.0,
+                n_tasks=len(self._runs),
+                clock=self.clock.kind,
+                gc_runs=self.gc_runs,
+                gc_max_us=self.gc_max_us,
+                stall_max_us=self._window_stall_s * 1e6,
+            )
+        )
+        self._window_t0, self._window_busy, self._window_stall_s = now, 0.0, 0.0
+        # the topics to report this period, one per tick after the tasks and groups
+        self._topics_to_report = [t for t in self.bus.topics() if not t.startswith("health/")]
 
     def _report_group(self, g: _RateGroup, t_s: float) -> None:
         g.periods = max(r.n + r.slips for r in g.runs)
@@ -555,7 +586,12 @@ class Executive:
             }
             for r in self._runs
         }
-        return {"clock": self.clock.kind, "groups": groups, "tasks": tasks}
+        return {
+            "clock": self.clock.kind,
+            "groups": groups,
+            "tasks": tasks,
+            "stall_max_us": self.stall_max_s * 1e6,
+        }
 
     def _report_topic(self, topic: str, t_s: float) -> None:
         st = self.bus.topic_stats(topic)

@@ -550,7 +550,7 @@ class RateGroupStats(Message):
 class ExecutiveStats(Message):
     """Load of the whole executive over the last report period."""
 
-    MSG_ID, VERSION, TOPIC = 33, 2, "health/executive"
+    MSG_ID, VERSION, TOPIC = 33, 3, "health/executive"
     FIELDS = (
         F("base_hz", "d", 1, "Hz"),
         F("load", "d", 1, "-", doc="fraction of wall time spent in tasks"),
@@ -562,6 +562,14 @@ class ExecutiveStats(Message):
         F("clock", "s", 8, doc="wall or sim"),
         F("gc_runs", "Q", doc="garbage collections the executive ran in idle time"),
         F("gc_max_us", "d", 1, "us", doc="the longest of them"),
+        F(
+            "stall_max_us",
+            "d",
+            1,
+            "us",
+            doc="the longest tick start lateness of the report period, periods skipped "
+            "included (wall clock; 0 on the simulated one)",
+        ),
     )
     __slots__ = _slots(FIELDS)
 

@@ -5,7 +5,8 @@ sliding window (preflight: every link at ``min_rate_ratio`` of its rate or more)
 :class:`FaultMonitor` turns ages and flags into the failsafe conditions, each with its own
 persistence (a condition must hold for its time before it is a fault): MoCap lost,
 estimator unhealthy, tk3 link lost, arm fault, EC instrument lost, battery low, sustained
-executive overruns, and "log write failed" when ``log_failure`` is ``land``. Once raised, a
+executive overruns (periods missed or ticks stalled, in every report of the executive over
+``overrun_sustained_s``), and "log write failed" when ``log_failure`` is ``land``. Once raised, a
 fault stays raised (the failsafe does not undo itself).
 
 :func:`log_failures` is the preflight's view of the flight log (the logger's ``health``
@@ -71,6 +72,8 @@ class Measured:
     motor_fault: str = ""  # the flight sequence's report of a motor lost in the air
     mocap_ee_age_s: float = 0.0  # of the last tracked end-effector MoCap frame
     motor_stream_low: bool = False  # a motor's telemetry below its rate (tk3 health flag)
+    stall_s: float = 0.0  # the longest tick lateness in the executive's last report period
+    exec_report_t_s: float | None = None  # time of that report (None: judged at t_s)
 
 
 @dataclass(frozen=True)
@@ -126,8 +129,12 @@ class FaultMonitor:
         self._persist(m.t_s, "arm fault", m.arm_bad, c.arm_lost_s)
         low = 0.0 < m.battery_v < c.battery_low_v
         self._persist(m.t_s, "battery low", low, c.battery_low_s)
-        overruns = m.overrun_ratio > c.overrun_ratio_max
-        self._persist(m.t_s, "executive overruns", overruns, c.overrun_sustained_s)
+        # the loop cannot hold: many periods missed, or long stalls (few periods missed, but
+        # the vehicle flies on one command meanwhile), in every report for the hold; timed on
+        # the reports, so that a burst seen in two reports never lasts the hold
+        overruns = m.overrun_ratio > c.overrun_ratio_max or m.stall_s > c.overrun_stall_max_s
+        t_report = m.t_s if m.exec_report_t_s is None else m.exec_report_t_s
+        self._persist(t_report, "executive overruns", overruns, c.overrun_sustained_s)
         # a motor lost in the air (the board cut it; the flight sequence already judged it
         # over several frames, drivers/tk3_judge.py): land on the others at once
         self._raise_if("motor lost", bool(m.motor_fault))

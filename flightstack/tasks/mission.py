@@ -185,6 +185,8 @@ class MissionTask(Task):
         self._stop = ""  # abort() asked, with this reason
         self._announced = False
         self._overrun_ratio = 0.0
+        self._stall_s = 0.0  # the longest tick lateness of the executive's last report
+        self._exec_report_t: float | None = None  # ... and the report's time
 
     def setup(self, bus: TaskBus) -> None:
         self.sub = {
@@ -333,6 +335,8 @@ class MissionTask(Task):
                 d_missed = ex.slips - self._exec_last[1]  # base periods missed
                 d_periods = ex.ticks - self._exec_last[0] + d_missed
                 self._overrun_ratio = d_missed / d_periods
+                self._stall_s = ex.stall_max_us * 1e-6
+                self._exec_report_t = ex.t_sample_s
             self._exec_last = (ex.ticks, ex.slips)
         counts = self._counts()
         self.rates.update(t_s, counts)
@@ -352,6 +356,8 @@ class MissionTask(Task):
             ec_age_s=t_s - raw.t_sample_s if raw is not None else INF,
             battery_v=bat.voltage_v if bat is not None else 0.0,
             overrun_ratio=self._overrun_ratio,
+            stall_s=self._stall_s,
+            exec_report_t_s=self._exec_report_t,
             log_failed=log_failed(self._log),
             motor_fault=self.flight.seq.motor_fault,
             motor_stream_low=self._motor_stream_low,

@@ -121,8 +121,9 @@ def test_overruns_are_counted_and_reported_on_health():
     assert runs["slow"].overruns == 100 and runs["fine"].overruns == 0
     reports = stats.drain()
     assert len(reports) == 2
-    last = reports[-1]  # reported at tick 501 (task index 1 of 2, period 500 ticks)
-    assert last.t_sample_s == pytest.approx(0.501)
+    # reported at tick 502: the executive's report first, then the tasks (index 1 of 2)
+    last = reports[-1]
+    assert last.t_sample_s == pytest.approx(0.502)
     assert last.runs == 51 and last.overruns == 51
     assert 190.0 < last.exec_p99_us < 2000.0 and last.exec_min_us >= 190.0
     assert len(exq.drain()) == 2
@@ -210,8 +211,8 @@ def test_topic_counters_are_reported_after_the_tasks():
     ex = Executive(bus, SimClock(), [prod, cons], report_period_s=0.1)
     ex.run(max_ticks=250)
     reports = counters.drain()
-    # each period (100 ticks): 2 task reports, the executive's, the 2 rate groups' (1000 and
-    # 500 Hz), then one topic per tick
+    # each period (100 ticks): the executive's report, 2 task reports, the 2 rate groups'
+    # (1000 and 500 Hz), then one topic per tick
     assert [round(r.t_sample_s, 3) for r in reports] == [0.005, 0.105, 0.205]
     last = reports[-1]
     assert last.topic == "imu" and last.published == 206  # ticks 0..205
@@ -274,6 +275,39 @@ def test_rate_groups_count_the_periods_missed_on_the_wall_clock():
     assert g100["periods"] == runs["hog"].n + runs["hog"].slips
     reports = groups.drain()
     assert reports and reports[-1].tasks == "hog" and reports[-1].rate_hz == 100.0
+
+
+def test_stalls_are_reported_and_no_report_is_lost_to_skipped_ticks():
+    """A loop that stalls 30 ms at a time skips most ticks, among them the ones the reports
+    used to be tied to: every report period still begins with the executive's report, which
+    carries the longest stall of the period."""
+
+    class Staller(Task):
+        def step(self, t_s):
+            if ex.k % 50 == 0:  # each report period's first tick among them
+                time.sleep(0.03)
+
+    bus = InMemoryBus()
+    exq = bus.queue("health/executive", depth=64)
+    ex = Executive(bus, WallClock(), [Staller(timing(1000), "staller")], report_period_s=0.1)
+    ex.run(until=lambda: ex.k >= 1000)
+    reports = exq.drain()
+    assert len(reports) >= 9  # one per period of 100 ticks (the last may not have come yet)
+    t0 = ex.clock.tick_time(0)
+    periods = [int((r.t_sample_s - t0) * 10 + 1e-6) for r in reports]  # report time -> period
+    assert periods == list(range(periods[0], periods[0] + len(reports)))
+    stalls = [r.stall_max_us for r in reports[1:]]
+    assert min(stalls) >= 29000.0  # each period held two 30 ms stalls
+    assert ex.realtime_figures()["stall_max_us"] >= max(stalls)
+    assert ex.ticks_skipped > 0.4 * ex.k  # 29 of every 50 periods skipped
+
+
+def test_lockstep_reports_no_stall():
+    bus = InMemoryBus()
+    exq = bus.queue("health/executive", depth=8)
+    ex = Executive(bus, SimClock(), [Recorder(timing(1000), "r", [], 300.0)], report_period_s=0.1)
+    ex.run(max_ticks=300)
+    assert [r.stall_max_us for r in exq.drain()] == [0.0, 0.0, 0.0]
 
 
 def test_time_blocked_on_the_simulator_is_not_execution_time():

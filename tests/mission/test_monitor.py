@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[2]
 CFG = FailsafeConfig(
     mocap_lost_s=0.3, estimator_unhealthy_s=0.1, tk3_lost_s=0.05, arm_lost_s=0.3,
     ec_lost_s=0.3, battery_low_v=14.0, battery_low_s=2.0, motor_telemetry_s=1.0,
-    overrun_ratio_max=0.2,
+    overrun_ratio_max=0.2, overrun_stall_max_s=0.02,
     overrun_sustained_s=2.0, retreat_m=0.1, retreat_hold_s=2.0, backoff_m=0.3,
     near_surface_m=0.15, log_failure="land",
 )  # fmt: skip
@@ -99,6 +99,35 @@ def test_flags_must_persist_before_they_are_faults(kw, fault, hold_s):
     assert m.update(ok(10.0 + 3.0 * hold_s, **kw)) == (fault,)
     # once raised, it stays (the failsafe does not undo itself)
     assert m.update(ok(20.0)) == (fault,)
+
+
+def test_long_stalls_are_overruns_even_when_few_periods_are_missed():
+    # one 40 ms stall a second misses 4 % of the periods: the share alone never sees it
+    m = FaultMonitor(CFG)
+    for k in range(3):
+        r = ok(10.0 + k, overrun_ratio=0.04, stall_s=0.04, exec_report_t_s=10.0 + k)
+        assert m.update(r) == (() if k < 2 else ("executive overruns",))
+    # a stall under the limit with few periods missed is no overrun
+    m = FaultMonitor(CFG)
+    for k in range(10):
+        r = ok(10.0 + k, overrun_ratio=0.04, stall_s=0.015, exec_report_t_s=10.0 + k)
+        assert m.update(r) == ()
+
+
+def test_overruns_are_timed_on_the_executive_reports():
+    """A burst seen in two reports (1 s apart) never lasts the 2 s hold, however long the
+    mission waits for the report after them; three reports in a row do."""
+    m = FaultMonitor(CFG)
+    bad = dict(overrun_ratio=0.5, stall_s=0.006)
+    assert m.update(ok(10.02, exec_report_t_s=10.0, **bad)) == ()
+    assert m.update(ok(11.02, exec_report_t_s=11.0, **bad)) == ()
+    # the next report is late (its tick was skipped): the mission still holds the last one
+    assert m.update(ok(12.3, exec_report_t_s=11.0, **bad)) == ()
+    assert m.update(ok(12.32, exec_report_t_s=12.3)) == ()  # the load ended
+    # sustained: three overloaded reports spanning the hold
+    for k in range(3):
+        out = m.update(ok(20.02 + k, exec_report_t_s=20.0 + k, **bad))
+    assert out == ("executive overruns",)
 
 
 def test_an_unknown_battery_voltage_is_not_low_and_faults_keep_their_order():
