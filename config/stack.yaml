@@ -214,6 +214,12 @@ control:
     inertial_sink_m_s: 0.05
     inertial_velocity_std_max_m_s: 0.3
     inertial_attitude_std_max_rad: 0.03     # as estimation.health (LAAS: 5 deg at 3 sigma)
+    # rev/s^2, (0, 10000]: the motors' current grows with their acceleration; the tk3 board
+    # cuts a motor above 30 A, which at 75 rev/s and 14 V a 13" propeller (~1.5e-4 kg m^2,
+    # 75 % ESC efficiency) reaches at ~600 rev/s^2. 400 leaves a third for a faster motor and
+    # the current's noise. A command that jumps (a safe output, a loop that stalled) is spread
+    # over the propeller time constant; in nominal flight it never binds (docs/flight.md)
+    motor_accel_max_hz_s: 400.0
   reference:
     sample_hz: 100.0                        # generated trajectories; the player interpolates
     v_max_m_s: [0.5, 0.5, 0.3]              # x, y, z in W

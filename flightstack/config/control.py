@@ -151,6 +151,12 @@ class SafetyConfig:
     inertial_attitude_std_max_rad: float = positive(
         "rad", 1.0, "... and the attitude estimate while its 1-sigma is below this"
     )
+    motor_accel_max_hz_s: float = positive(
+        "rev/s^2",
+        10000.0,
+        "no propeller command leads its motor by more than this times its time constant: "
+        "the acceleration, and so the current, the ESCs are asked stays below their limit",
+    )
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,15 @@ fixed order each cycle, each a bit of :attr:`ControllerTask.flags`:
 
 ``dt`` comes from the tick times, clamped to [0.5, 2] periods.
 
+**The propeller commands never lead the motors by more than their current allows**
+(:class:`~flightstack.control.motor_slew.MotorSlew`, ``control.safety.motor_accel_max_hz_s``):
+every command published, closed-loop or safe, is held within that acceleration times the
+propellers' time constant of a first-order model of the motors. In nominal flight the band is
+never reached and the commands pass unchanged; a command that jumps (a switch to a safe
+output, a cycle after a stall of tens of milliseconds) would otherwise have the motor board
+cut a motor for over-current. ``events`` say when the limit starts and stops holding the
+commands back.
+
 **Kernels.** By default the laws run as one compiled kernel per cycle
 (:class:`~flightstack.control.kernel_controller.KernelController`, warmed up when the task is
 built, before arming); the inputs are copied from the messages into its input array and the
@@ -59,6 +68,7 @@ import numpy as np
 from ..control.controller import VehicleController, VehicleRef, kinematic_ee
 from ..control.kernel_controller import KernelController
 from ..control.kernels import layout as K
+from ..control.motor_slew import MotorSlew
 from ..control.params import ControlParams, control_params
 from ..control.small import rot_from_quat
 from ..core.executive import Task, TaskBus, TaskTiming
@@ -78,6 +88,7 @@ _NO_ATTITUDE = int(Flag.NOT_INITIALISED | Flag.NAN_RESET | Flag.IMU_STALE | Flag
 AIRBORNE_FROM_M, AIRBORNE_FULL_M = 0.2, 0.5  # reference height above the ground (m)
 _EYE3 = np.eye(3)
 _EYE3.flags.writeable = False
+_SLEW_QUIET_S = 0.5  # the slew limit's "free" event after this long without holding back
 _FLAG_TEXT = {STATE_STALE: "state", REF_STALE: "ref", EE_STALE: "ee", ARM_STALE: "arm/state"}
 
 
@@ -111,6 +122,11 @@ class ControllerTask(Task):
         else:
             self.ctl = VehicleController(model, self.params)
         self.spin = np.array(model.spin, dtype=float)
+        self._spin = self.spin.tolist()
+        self.slew = MotorSlew(len(self._spin), model.motor_time_constant_s,
+                              cfg.safety.motor_accel_max_hz_s)  # fmt: skip
+        self._slewing = False  # a command was held back by the slew limit lately
+        self._slew_t = -np.inf  # ... last at this time
         self._J_AM = model.J_AM.tolist()  # v_arm = J_AM v_motor (model.arm)
         self.period_s = 1.0 / timing.rate_hz
         self.flags = STATE_STALE | REF_STALE | EE_STALE | ARM_STALE
@@ -283,7 +299,7 @@ class ControllerTask(Task):
                 saturated=int(O[K.O_N_LIMIT]),
             )
         )
-        self.pub_motors.publish(MotorCmd(t_s, ts, prop_speed_hz=ctl.signed_w_hz))
+        self._publish_motors(t_s, ts, O[K.O_W_HZ : K.O_W_HZ + 6].tolist())
 
     # ---- safe outputs -----------------------------------------------------------------------
 
@@ -379,7 +395,20 @@ class ControllerTask(Task):
             saturated=a.n_at_limit,
         )
         self.pub_wrench.publish(w)
-        self.pub_motors.publish(MotorCmd(t_s, t_sample_s, prop_speed_hz=self.spin * a.w_hz))
+        self._publish_motors(t_s, t_sample_s, a.w_hz.tolist())
+
+    def _publish_motors(self, t_s: float, t_sample_s: float, w_hz: list[float]) -> None:
+        """``motors/cmd`` for the unsigned speeds ``w_hz``, through the slew limit."""
+        w, held = self.slew.limit(t_s, w_hz)
+        if held:
+            self._slew_t = t_s
+        if held != self._slewing and (held or t_s - self._slew_t >= _SLEW_QUIET_S):
+            self._slewing = held
+            text = "motor commands slew-limited" if held else "motor commands free"
+            sev = Event.WARNING if held else Event.INFO
+            self.pub_event.publish(Event(t_s, t_s, severity=sev, source=self.name, text=text))
+        signed = [s * x for s, x in zip(self._spin, w, strict=True)]
+        self.pub_motors.publish(MotorCmd(t_s, t_sample_s, prop_speed_hz=signed))
 
     def _report(self, t_s: float, flags: int) -> None:
         changed = flags ^ self.flags
