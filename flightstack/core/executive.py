@@ -9,8 +9,10 @@ overruns (runs over budget) and slips (periods missed), and the load of the whol
 are published on ``health/task/<name>`` (one task per tick, round-robin, so that reporting
 never costs one tick much) and ``health/executive``, followed by the bus's per-topic
 counters on ``health/topic/<topic>``. Each report period begins with ``health/executive``
-(the overrun failsafe's input); the reports then go out one per tick that runs, so a tick
-skipped on the wall clock delays them and never drops one.
+(the overrun failsafe's input; its ``t_sample_s`` is the period's first tick time, when it
+was due, so that reports are one period apart however late they ran); the reports then go
+out one per tick that runs, so a tick skipped on the wall clock delays them and never drops
+one.
 
 **Stalls.** On the wall clock a tick's start lateness before the periods it fell behind are
 skipped is how long the loop was away from its schedule (a task that ran long, the thread
@@ -24,7 +26,10 @@ subscribers only for the topics it declared — so the declared interface is the
 
 **Phases.** A task of divider ``n`` (base rate / its rate) runs at the ticks ``k`` with
 ``k % n == phase``: slower tasks are spread over the ticks the fast ones leave idle, so that
-no tick carries them all at once (the 1 ms deadline is per tick, not per average).
+no tick carries them all at once (the 1 ms deadline is per tick, not per average). On the
+wall clock, periods the executive fell behind are skipped, never run in a burst; a task due
+in one of them runs once, late, in the tick that runs next (its other skipped periods are
+slips).
 
 **Real-time figures, since start** (``health/group/<rate>``, :class:`RateGroupStats`): per
 rate group the periods due and missed, and the tick start lateness p50/p99/max on its ticks;
@@ -192,6 +197,7 @@ class _TaskRun:
         self.sum_us = 0.0
         self.n_window = 0  # runs since the last report
         self.budget_us = task.timing.budget_us
+        self.owed = False  # due in a skipped period: runs in the next tick that runs
 
     def record(self, exec_us: float, late_us: float) -> None:
         i = self.n % _RING
@@ -395,12 +401,15 @@ class Executive:
                 if late_s > self.stall_max_s:
                     self.stall_max_s = late_s
             if late_s >= self.period_s:
-                # Fell behind by whole periods: skip them (counted as slips), never burst.
+                # Fell behind by whole periods: skip them (counted as slips), never burst; a
+                # task due in them runs once in this tick (else a slow task whose slot a
+                # periodic load always covers would never run: the mission, in a test).
                 skipped = int(late_s / self.period_s)
                 self.ticks_skipped += skipped
                 for j in range(k, k + skipped):
                     for r in self._schedule[j % len(self._schedule)]:
                         r.slips += 1
+                        r.owed = True
                 k += skipped
                 t_tick = self.clock.tick_time(k)  # type: ignore[attr-defined]
                 self.k = k
@@ -409,7 +418,10 @@ class Executive:
         slot = k % len(self._schedule)
         for g in self._groups_at[slot]:
             g.late.add(late_us)
-        for r in self._schedule[slot]:
+        due = self._schedule[slot]
+        if wall and late_s >= self.period_s:
+            due = self._catch_up(due)
+        for r in due:
             task = r.task
             task.wait_s = 0.0
             t0 = time.perf_counter()
@@ -433,6 +445,19 @@ class Executive:
         self._collect_garbage(k, wall)
         self.ticks += 1
         self.k = k + 1
+
+    def _catch_up(self, due: list[_TaskRun]) -> list[_TaskRun]:
+        """The tasks to run in the tick after skipped periods: those due now and, once each,
+        those due in the periods skipped (in the tasks' order); a late run is not a slip."""
+        out = []
+        for r in self._runs:
+            if r in due:
+                out.append(r)
+            elif r.owed:
+                r.slips -= 1
+                out.append(r)
+            r.owed = False
+        return out
 
     def _collect_garbage(self, k: int, wall: bool) -> None:
         """Collect the young generation when it is due and, on the wall clock, when the time
@@ -512,8 +537,11 @@ class Executive:
             self._report_cycle, self._report_i = cycle, 0
         i = self._report_i
         self._report_i += 1
-        if i == 0:
-            self._report_executive(t_s)
+        if i == 0:  # stamped with the period's first tick, whether it ran late or not
+            t_due = t_s
+            if isinstance(self.clock, WallClock):
+                t_due = self.clock.tick_time(cycle * self.report_ticks)
+            self._report_executive(t_s, t_due)
             return
         i -= 1
         if i < len(self._runs):
@@ -528,14 +556,14 @@ class Executive:
         if i < len(self._topics_to_report):
             self._report_topic(self._topics_to_report[i], t_s)
 
-    def _report_executive(self, t_s: float) -> None:
+    def _report_executive(self, t_s: float, t_period_s: float) -> None:
         now = time.perf_counter()
         span = now - self._window_t0
         filled = min(self.ticks, _RING)
         self._pub_exec.publish(
             ExecutiveStats(
                 t_s,
-                t_s,
+                t_period_s,
                 base_hz=self.base_hz,
                 load=self._window_busy / span if span > 0 else 0.0,
                 ticks=self.ticks,

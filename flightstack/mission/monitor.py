@@ -149,7 +149,7 @@ class FaultMonitor:
             self._since.pop(name, None)
             return
         t0 = self._since.setdefault(name, t_s)
-        self._raise_if(name, t_s - t0 >= hold_s)
+        self._raise_if(name, t_s - t0 >= hold_s - 1e-9)  # (report times k periods apart)
 
     def _raise_if(self, name: str, cond: bool) -> None:
         if cond and name not in self.active:

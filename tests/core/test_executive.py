@@ -302,6 +302,25 @@ def test_stalls_are_reported_and_no_report_is_lost_to_skipped_ticks():
     assert ex.ticks_skipped > 0.4 * ex.k  # 29 of every 50 periods skipped
 
 
+def test_a_task_whose_slot_a_periodic_stall_covers_still_runs():
+    """A stall of 6 ms every 10 ms skips the same ticks every time: a 50 Hz task whose phase
+    falls in them would never run (the mission, deciding the failsafes, did not for 6 s in
+    the overrun test); it runs once, late, in the tick after."""
+
+    class Staller(Task):
+        def step(self, t_s):
+            if ex.k % 10 == 0:
+                time.sleep(0.006)
+
+    log = []
+    slow = Recorder(TaskTiming(rate_hz=50, budget_us=500, order=1, phase=3), "slow", log)
+    ex = Executive(InMemoryBus(), WallClock(), [Staller(timing(1000), "staller"), slow])
+    ex.run(until=lambda: ex.k >= 1000)
+    run = {r.task.name: r for r in ex.task_runs()}["slow"]
+    assert run.n >= 40  # ~50 in 1 s (0 before)
+    assert run.n + run.slips == len(range(3, ex.k, 20))  # every period ran or is a slip
+
+
 def test_lockstep_reports_no_stall():
     bus = InMemoryBus()
     exq = bus.queue("health/executive", depth=8)
