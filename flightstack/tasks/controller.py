@@ -137,6 +137,7 @@ class ControllerTask(Task):
         self._had_state = False
         self._ground_z_m: float | None = None  # height of the vehicle on the ground
         self.mode = NORMAL  # the safe output in use (module docstring)
+        self._state_why = "stale"  # why the state is not usable (the event's text)
         self._new_params: ControlParams | None = None  # from the ground station
 
     def setup(self, bus: TaskBus) -> None:
@@ -193,6 +194,10 @@ class ControllerTask(Task):
         flags = 0
         if not (is_fresh(st, t_s, stale_s) and st.healthy):
             flags |= STATE_STALE
+            # the event says which: an unhealthy state is fresh (IMU_GAP after a hole in the
+            # IMU stream, a reset, a covariance that grew), a stale one is not
+            fresh = is_fresh(st, t_s, stale_s)
+            self._state_why = f"unhealthy (flags {st.flags:#x})" if fresh else "stale"
         if not is_fresh(ref, t_s, stale_s):
             flags |= REF_STALE
         if not (is_fresh(ee, t_s, stale_s) and ee.mocap_age_s <= stale_s):
@@ -419,7 +424,8 @@ class ControllerTask(Task):
             if changed & bit:
                 lost = bool(flags & bit)
                 sev = Event.WARNING if lost else Event.INFO
-                text = f"{what} {'stale: safe behaviour' if lost else 'fresh'}"
+                why = self._state_why if bit == STATE_STALE else "stale"
+                text = f"{what} {why + ': safe behaviour' if lost else 'fresh'}"
                 self.pub_event.publish(Event(t_s, t_s, severity=sev, source=self.name, text=text))
 
 

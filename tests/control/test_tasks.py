@@ -127,6 +127,20 @@ def test_a_stale_state_switches_to_the_open_loop_emergency_descent(model, cfg):
     assert any(e.severity == Event.WARNING for e in sink.seen["events"])
 
 
+def test_an_unhealthy_fresh_state_is_told_apart_from_a_stale_one(model, cfg):
+    class Gap(Feeder):  # IMU_GAP from 0.5 s on: the state keeps coming, not healthy
+        def step(self, t):
+            super().step(t)
+            if t >= 0.5:
+                st = State(t, t, p_W_R=P_R, q_W_R=IDENT, healthy=False, flags=0x10)
+                self.pub["state"].publish(st)
+
+    _ctl, _, sink = run(model, cfg, 0.7, Gap(model))
+    texts = [e.text for e in sink.seen["events"] if e.source == "controller"]
+    assert "state unhealthy (flags 0x10): safe behaviour" in texts
+    assert "mode: emergency" in texts  # IMU_GAP leaves no attitude: the open loop
+
+
 def test_a_stale_reference_holds_the_last_one(model, cfg):
     ctl, _, sink = run(model, cfg, 1.5, Feeder(model, stop={"ref": 0.3}))
     w = sink.seen["wrench"][-1]  # the robot is where the last reference was: hover
