@@ -283,8 +283,11 @@ def test_stalls_are_reported_and_no_report_is_lost_to_skipped_ticks():
     carries the longest stall of the period."""
 
     class Staller(Task):
+        next_k = 0
+
         def step(self, t_s):
-            if ex.k % 50 == 0:  # each report period's first tick among them
+            if ex.k >= self.next_k:  # each report period's first tick among them (or the
+                self.next_k = (ex.k // 50 + 1) * 50  # next that runs, on a loaded machine)
                 time.sleep(0.03)
 
     bus = InMemoryBus()
