@@ -217,6 +217,12 @@ control:
     mocap_only_attitude_bandwidth: 0.6      # IMU lost (docs/flight.md, "Without the IMU"):
                                             # w_n 12 -> 7 rad/s roll/pitch, away from the 7 Hz
                                             # the loop oscillated at on the MoCap's rate
+    # rev/s^2, (0, 10000]: the motors' current grows with their acceleration; the tk3 board
+    # cuts a motor above 30 A, which at 75 rev/s and 14 V a 13" propeller (~1.5e-4 kg m^2,
+    # 75 % ESC efficiency) reaches at ~600 rev/s^2. 400 leaves a third for a faster motor and
+    # the current's noise. A command that jumps (a safe output, a loop that stalled) is spread
+    # over the propeller time constant; in nominal flight it never binds (docs/flight.md)
+    motor_accel_max_hz_s: 400.0
   reference:
     sample_hz: 100.0                        # generated trajectories; the player interpolates
     v_max_m_s: [0.5, 0.5, 0.3]              # x, y, z in W
@@ -417,8 +423,12 @@ mission:
     motor_telemetry_s: 1.0    # s, (0, 60]: a motor's M stream below 80 % of its rate this long:
                               # land (it may have stopped; the tk3 link reports, never cuts)
     overrun_ratio_max: 0.2    # a fifth of the base periods missed (the executive fell
-    overrun_sustained_s: 2.0  # behind its clock) for 2 s. A task over its budget in an
-                              # on-time tick is counted in health, not a failsafe
+                              # behind its clock), or
+    overrun_stall_max_s: 0.02 # s, (0, 10]: a tick 20 ms late (ten control periods, half the
+                              # motors' 40 ms time constant on one command), in every
+    overrun_sustained_s: 2.0  # executive report for 2 s (report times: three reports in a row
+                              # at 1 s; a burst under 1 s never trips it). A task over its
+                              # budget in an on-time tick is counted in health, not a failsafe
     retreat_m: 0.10           # the probe 10 cm off the surface first
     retreat_hold_s: 2.0
     backoff_m: 0.30           # then 30 cm further, arm folded, and land

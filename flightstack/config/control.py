@@ -158,6 +158,12 @@ class SafetyConfig:
         "attitude loop's natural frequency scale while the state is the IMU-free estimate "
         "(K_R^P x s^2, K_R^D x s: the same damping); its rate is the MoCap's, differentiated",
     )
+    motor_accel_max_hz_s: float = positive(
+        "rev/s^2",
+        10000.0,
+        "no propeller command leads its motor by more than this times its time constant: "
+        "the acceleration, and so the current, the ESCs are asked stays below their limit",
+    )
 
 
 @dataclass(frozen=True)

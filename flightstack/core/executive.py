@@ -8,7 +8,17 @@ executive measures exactly that: per task, execution time (min/mean/max/p99), st
 overruns (runs over budget) and slips (periods missed), and the load of the whole. Statistics
 are published on ``health/task/<name>`` (one task per tick, round-robin, so that reporting
 never costs one tick much) and ``health/executive``, followed by the bus's per-topic
-counters on ``health/topic/<topic>``.
+counters on ``health/topic/<topic>``. Each report period begins with ``health/executive``
+(the overrun failsafe's input; its ``t_sample_s`` is the period's first tick time, when it
+was due, so that reports are one period apart however late they ran); the reports then go
+out one per tick that runs, so a tick skipped on the wall clock delays them and never drops
+one.
+
+**Stalls.** On the wall clock a tick's start lateness before the periods it fell behind are
+skipped is how long the loop was away from its schedule (a task that ran long, the thread
+descheduled): ``health/executive`` carries the longest of the report period
+(``stall_max_us``), which the share of periods missed alone does not show (one 40 ms stall
+per second misses 4 % of them).
 
 At start-up the wiring is checked: rates divide the base tick, every topic a task reads has a
 publisher (another task, or an input declared external), and a task creates publishers and
@@ -16,7 +26,10 @@ subscribers only for the topics it declared — so the declared interface is the
 
 **Phases.** A task of divider ``n`` (base rate / its rate) runs at the ticks ``k`` with
 ``k % n == phase``: slower tasks are spread over the ticks the fast ones leave idle, so that
-no tick carries them all at once (the 1 ms deadline is per tick, not per average).
+no tick carries them all at once (the 1 ms deadline is per tick, not per average). On the
+wall clock, periods the executive fell behind are skipped, never run in a burst; a task due
+in one of them runs once, late, in the tick that runs next (its other skipped periods are
+slips).
 
 **Real-time figures, since start** (``health/group/<rate>``, :class:`RateGroupStats`): per
 rate group the periods due and missed, and the tick start lateness p50/p99/max on its ticks;
@@ -184,6 +197,7 @@ class _TaskRun:
         self.sum_us = 0.0
         self.n_window = 0  # runs since the last report
         self.budget_us = task.timing.budget_us
+        self.owed = False  # due in a skipped period: runs in the next tick that runs
 
     def record(self, exec_us: float, late_us: float) -> None:
         i = self.n % _RING
@@ -288,6 +302,10 @@ class Executive:
         self.gc_max_us = 0.0
         self._gc_was_enabled = False
         self._clock_started = False
+        self._report_cycle = -1  # report period (k // report_ticks) being reported
+        self._report_i = 0  # next report of that period
+        self.stall_max_s = 0.0  # the longest stall since start (wall clock)
+        self._window_stall_s = 0.0  # ... since the last executive report
 
     # ---- wiring -----------------------------------------------------------------------------
 
@@ -378,13 +396,20 @@ class Executive:
         t_start = time.perf_counter()
         if wall:
             late_s = t_start - t_tick
+            if late_s > self._window_stall_s:
+                self._window_stall_s = late_s
+                if late_s > self.stall_max_s:
+                    self.stall_max_s = late_s
             if late_s >= self.period_s:
-                # Fell behind by whole periods: skip them (counted as slips), never burst.
+                # Fell behind by whole periods: skip them (counted as slips), never burst; a
+                # task due in them runs once in this tick (else a slow task whose slot a
+                # periodic load always covers would never run: the mission, in a test).
                 skipped = int(late_s / self.period_s)
                 self.ticks_skipped += skipped
                 for j in range(k, k + skipped):
                     for r in self._schedule[j % len(self._schedule)]:
                         r.slips += 1
+                        r.owed = True
                 k += skipped
                 t_tick = self.clock.tick_time(k)  # type: ignore[attr-defined]
                 self.k = k
@@ -393,7 +418,10 @@ class Executive:
         slot = k % len(self._schedule)
         for g in self._groups_at[slot]:
             g.late.add(late_us)
-        for r in self._schedule[slot]:
+        due = self._schedule[slot]
+        if wall and late_s >= self.period_s:
+            due = self._catch_up(due)
+        for r in due:
             task = r.task
             task.wait_s = 0.0
             t0 = time.perf_counter()
@@ -417,6 +445,19 @@ class Executive:
         self._collect_garbage(k, wall)
         self.ticks += 1
         self.k = k + 1
+
+    def _catch_up(self, due: list[_TaskRun]) -> list[_TaskRun]:
+        """The tasks to run in the tick after skipped periods: those due now and, once each,
+        those due in the periods skipped (in the tasks' order); a late run is not a slip."""
+        out = []
+        for r in self._runs:
+            if r in due:
+                out.append(r)
+            elif r.owed:
+                r.slips -= 1
+                out.append(r)
+            r.owed = False
+        return out
 
     def _collect_garbage(self, k: int, wall: bool) -> None:
         """Collect the young generation when it is due and, on the wall clock, when the time
@@ -489,40 +530,58 @@ class Executive:
         self._pub_event.publish(Event(t_s, t_s, severity=Event.ERROR, source=source, text=text))
 
     def _report(self, k: int, t_s: float) -> None:
-        phase = k % self.report_ticks
-        if phase < len(self._runs):
-            r = self._runs[phase]
+        """The next report of this report period: the executive's first, then each task's,
+        each rate group's and each topic's (one per tick, so that none costs a tick much)."""
+        cycle = k // self.report_ticks
+        if cycle != self._report_cycle:
+            self._report_cycle, self._report_i = cycle, 0
+        i = self._report_i
+        self._report_i += 1
+        if i == 0:  # stamped with the period's first tick, whether it ran late or not
+            t_due = t_s
+            if isinstance(self.clock, WallClock):
+                t_due = self.clock.tick_time(cycle * self.report_ticks)
+            self._report_executive(t_s, t_due)
+            return
+        i -= 1
+        if i < len(self._runs):
+            r = self._runs[i]
             self._pub_stats[r.task.name].publish(r.report(t_s))
-        elif phase == len(self._runs):
-            now = time.perf_counter()
-            span = now - self._window_t0
-            filled = min(self.ticks, _RING)
-            self._pub_exec.publish(
-                ExecutiveStats(
-                    t_s,
-                    t_s,
-                    base_hz=self.base_hz,
-                    load=self._window_busy / span if span > 0 else 0.0,
-                    ticks=self.ticks,
-                    overruns=sum(r.overruns for r in self._runs),
-                    slips=self.ticks_skipped,
-                    tick_lateness_p99_us=float(np.percentile(self.tick_late_us[:filled], 99))
-                    if filled
-                    else 0.0,
-                    n_tasks=len(self._runs),
-                    clock=self.clock.kind,
-                    gc_runs=self.gc_runs,
-                    gc_max_us=self.gc_max_us,
-                )
-            )
-            self._window_t0, self._window_busy = now, 0.0
-            # the topics to report this period, one per tick from the next one on
-            self._topics_to_report = [t for t in self.bus.topics() if not t.startswith("health/")]
-        elif phase - len(self._runs) - 1 < len(self._groups):
-            self._report_group(self._groups[phase - len(self._runs) - 1], t_s)
-        elif phase - len(self._runs) - 1 - len(self._groups) < len(self._topics_to_report):
-            i = phase - len(self._runs) - 1 - len(self._groups)
+            return
+        i -= len(self._runs)
+        if i < len(self._groups):
+            self._report_group(self._groups[i], t_s)
+            return
+        i -= len(self._groups)
+        if i < len(self._topics_to_report):
             self._report_topic(self._topics_to_report[i], t_s)
+
+    def _report_executive(self, t_s: float, t_period_s: float) -> None:
+        now = time.perf_counter()
+        span = now - self._window_t0
+        filled = min(self.ticks, _RING)
+        self._pub_exec.publish(
+            ExecutiveStats(
+                t_s,
+                t_period_s,
+                base_hz=self.base_hz,
+                load=self._window_busy / span if span > 0 else 0.0,
+                ticks=self.ticks,
+                overruns=sum(r.overruns for r in self._runs),
+                slips=self.ticks_skipped,
+                tick_lateness_p99_us=float(np.percentile(self.tick_late_us[:filled], 99))
+                if filled
+                else 0.0,
+                n_tasks=len(self._runs),
+                clock=self.clock.kind,
+                gc_runs=self.gc_runs,
+                gc_max_us=self.gc_max_us,
+                stall_max_us=self._window_stall_s * 1e6,
+            )
+        )
+        self._window_t0, self._window_busy, self._window_stall_s = now, 0.0, 0.0
+        # the topics to report this period, one per tick after the tasks and groups
+        self._topics_to_report = [t for t in self.bus.topics() if not t.startswith("health/")]
 
     def _report_group(self, g: _RateGroup, t_s: float) -> None:
         g.periods = max(r.n + r.slips for r in g.runs)
@@ -555,7 +614,12 @@ class Executive:
             }
             for r in self._runs
         }
-        return {"clock": self.clock.kind, "groups": groups, "tasks": tasks}
+        return {
+            "clock": self.clock.kind,
+            "groups": groups,
+            "tasks": tasks,
+            "stall_max_us": self.stall_max_s * 1e6,
+        }
 
     def _report_topic(self, topic: str, t_s: float) -> None:
         st = self.bus.topic_stats(topic)

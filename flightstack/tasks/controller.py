@@ -43,6 +43,15 @@ fixed order each cycle, each a bit of :attr:`ControllerTask.flags`:
 
 ``dt`` comes from the tick times, clamped to [0.5, 2] periods.
 
+**The propeller commands never lead the motors by more than their current allows**
+(:class:`~flightstack.control.motor_slew.MotorSlew`, ``control.safety.motor_accel_max_hz_s``):
+every command published, closed-loop or safe, is held within that acceleration times the
+propellers' time constant of a first-order model of the motors. In nominal flight the band is
+never reached and the commands pass unchanged; a command that jumps (a switch to a safe
+output, a cycle after a stall of tens of milliseconds) would otherwise have the motor board
+cut a motor for over-current. ``events`` say when the limit starts and stops holding the
+commands back.
+
 **Kernels.** By default the laws run as one compiled kernel per cycle
 (:class:`~flightstack.control.kernel_controller.KernelController`, warmed up when the task is
 built, before arming); the inputs are copied from the messages into its input array and the
@@ -59,6 +68,7 @@ import numpy as np
 from ..control.controller import VehicleController, VehicleRef, kinematic_ee
 from ..control.kernel_controller import KernelController
 from ..control.kernels import layout as K
+from ..control.motor_slew import MotorSlew
 from ..control.params import ControlParams, control_params, mocap_only_params
 from ..control.small import rot_from_quat
 from ..core.executive import Task, TaskBus, TaskTiming
@@ -82,6 +92,7 @@ _NO_ATTITUDE = int(
 AIRBORNE_FROM_M, AIRBORNE_FULL_M = 0.2, 0.5  # reference height above the ground (m)
 _EYE3 = np.eye(3)
 _EYE3.flags.writeable = False
+_SLEW_QUIET_S = 0.5  # the slew limit's "free" event after this long without holding back
 _FLAG_TEXT = {STATE_STALE: "state", REF_STALE: "ref", EE_STALE: "ee", ARM_STALE: "arm/state"}
 
 
@@ -115,6 +126,11 @@ class ControllerTask(Task):
         else:
             self.ctl = VehicleController(model, self.params)
         self.spin = np.array(model.spin, dtype=float)
+        self._spin = self.spin.tolist()
+        self.slew = MotorSlew(len(self._spin), model.motor_time_constant_s,
+                              cfg.safety.motor_accel_max_hz_s)  # fmt: skip
+        self._slewing = False  # a command was held back by the slew limit lately
+        self._slew_t = -np.inf  # ... last at this time
         self._J_AM = model.J_AM.tolist()  # v_arm = J_AM v_motor (model.arm)
         self.period_s = 1.0 / timing.rate_hz
         self.flags = STATE_STALE | REF_STALE | EE_STALE | ARM_STALE
@@ -125,6 +141,7 @@ class ControllerTask(Task):
         self._had_state = False
         self._ground_z_m: float | None = None  # height of the vehicle on the ground
         self.mode = NORMAL  # the safe output in use (module docstring)
+        self._state_why = "stale"  # why the state is not usable (the event's text)
         self._new_params: ControlParams | None = None  # from the ground station
         self._full_params: ControlParams | None = None  # kept while on the IMU-free state
 
@@ -200,6 +217,10 @@ class ControllerTask(Task):
         flags = 0
         if not (is_fresh(st, t_s, stale_s) and st.healthy):
             flags |= STATE_STALE
+            # the event says which: an unhealthy state is fresh (IMU_GAP after a hole in the
+            # IMU stream, a reset, a covariance that grew), a stale one is not
+            fresh = is_fresh(st, t_s, stale_s)
+            self._state_why = f"unhealthy (flags {st.flags:#x})" if fresh else "stale"
         if not is_fresh(ref, t_s, stale_s):
             flags |= REF_STALE
         if not (is_fresh(ee, t_s, stale_s) and ee.mocap_age_s <= stale_s):
@@ -306,7 +327,7 @@ class ControllerTask(Task):
                 saturated=int(O[K.O_N_LIMIT]),
             )
         )
-        self.pub_motors.publish(MotorCmd(t_s, ts, prop_speed_hz=ctl.signed_w_hz))
+        self._publish_motors(t_s, ts, O[K.O_W_HZ : K.O_W_HZ + 6].tolist())
 
     # ---- safe outputs -----------------------------------------------------------------------
 
@@ -402,7 +423,20 @@ class ControllerTask(Task):
             saturated=a.n_at_limit,
         )
         self.pub_wrench.publish(w)
-        self.pub_motors.publish(MotorCmd(t_s, t_sample_s, prop_speed_hz=self.spin * a.w_hz))
+        self._publish_motors(t_s, t_sample_s, a.w_hz.tolist())
+
+    def _publish_motors(self, t_s: float, t_sample_s: float, w_hz: list[float]) -> None:
+        """``motors/cmd`` for the unsigned speeds ``w_hz``, through the slew limit."""
+        w, held = self.slew.limit(t_s, w_hz)
+        if held:
+            self._slew_t = t_s
+        if held != self._slewing and (held or t_s - self._slew_t >= _SLEW_QUIET_S):
+            self._slewing = held
+            text = "motor commands slew-limited" if held else "motor commands free"
+            sev = Event.WARNING if held else Event.INFO
+            self.pub_event.publish(Event(t_s, t_s, severity=sev, source=self.name, text=text))
+        signed = [s * x for s, x in zip(self._spin, w, strict=True)]
+        self.pub_motors.publish(MotorCmd(t_s, t_sample_s, prop_speed_hz=signed))
 
     def _report(self, t_s: float, flags: int) -> None:
         changed = flags ^ self.flags
@@ -413,7 +447,8 @@ class ControllerTask(Task):
             if changed & bit:
                 lost = bool(flags & bit)
                 sev = Event.WARNING if lost else Event.INFO
-                text = f"{what} {'stale: safe behaviour' if lost else 'fresh'}"
+                why = self._state_why if bit == STATE_STALE else "stale"
+                text = f"{what} {why + ': safe behaviour' if lost else 'fresh'}"
                 self.pub_event.publish(Event(t_s, t_s, severity=sev, source=self.name, text=text))
 
 
