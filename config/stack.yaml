@@ -258,6 +258,10 @@ flight:
   stale_s: 0.5                # as control.safety.stale_s
   start_tolerance_m: 0.05     # a mission trajectory must start within 5 cm of the hover pose,
   start_tolerance_rad: 0.05   # ... and within ~3 deg of its attitude and arm joints
+  propeller_loss_current_ratio: 0.3   # a propeller gone: the motor draws ~idle (0.3 A of ~6 A in
+                                      # hover); the six differ by their speed's cube, not more
+  propeller_loss_s: 0.2               # 20 telemetry frames at 100 Hz
+  propeller_loss_speed_min_hz: 30.0   # hover is ~50 rev/s; at 15 rev/s idle is a third of it
   stop_timeout_s: 60.0        # s, (0, 600]; SIGTERM/SIGINT in the air: not on the ground this
                               # long after the signal, the motors stop (the last resort; a
                               # mission abort's retreat and landing take ~15 s)

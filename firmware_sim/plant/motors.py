@@ -41,7 +41,8 @@ class PropellerMotors:
         self._rng = rng
         self.spin = np.array([r.spin for r in robot.rotors], dtype=float)
         self._c_f = prop.thrust_coeff_n_per_hz2 * np.asarray(pert.thrust_coeff_scale)
-        self._c_d = prop.drag_coeff_nm_per_hz2 * pert.drag_coeff_scale
+        self._c_d_nominal = prop.drag_coeff_nm_per_hz2 * pert.drag_coeff_scale
+        self._c_d = np.full(6, self._c_d_nominal)  # per motor: a thrust_loss fault scales it
         self._thrust_gain = self._c_f * self.spin  # thrust = gain * w|w|
         self._w_min, self._w_max = prop.speed_min_hz, prop.speed_max_hz
         tau = prop.time_constant_s * pert.motor_time_constant_scale
@@ -121,8 +122,12 @@ class PropellerMotors:
             self.emergency[k] = True
 
     def set_thrust_scale(self, i: int, scale: float) -> None:
+        """A propeller damaged or gone (``thrust_loss``): its thrust, and with it its drag (the
+        reaction torque, MuJoCo's gear on the thrust, and the shaft load that draws the
+        current), scaled by ``scale``; the motor itself spins on."""
         self._thrust_scale[i] = scale
         self._thrust_gain[i] = self._c_f[i] * self.spin[i] * scale
+        self._c_d[i] = self._c_d_nominal * scale
 
     def set_speeds_now(self, w_hz: np.ndarray) -> None:
         """Test and bench hook: every motor running at ``w_hz`` at once (no start-up)."""

@@ -52,6 +52,17 @@ class FlightConfig:
     start_tolerance_rad: float = positive(
         "rad", 1.0, "... and its attitude and arm joints this close to those held"
     )
+    propeller_loss_current_ratio: float = param(
+        "-",
+        0.01,
+        0.9,
+        "a spinning motor drawing less than this share of the others' current per speed^3 has "
+        "lost its propeller (control/propeller_loss.py)",
+    )
+    propeller_loss_s: float = positive("s", 10.0, "... for this long")
+    propeller_loss_speed_min_hz: float = positive(
+        "rev/s", 1000.0, "motors slower than this are not judged (idle current dominates)"
+    )
     stop_timeout_s: float = positive(
         "s", 600.0, "SIGTERM in the air: not on the ground this long after it, the motors stop"
     )

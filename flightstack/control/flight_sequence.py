@@ -114,6 +114,7 @@ class FlightInputs:
     motor_emergency: bool  # a motor reports an emergency
     played: bool  # the player has played to its end the trajectory last handed to it
     last_ref: RefPoint | None  # the reference the player published last
+    propeller_lost: int = 0  # a motor (1-based) spinning without its propeller (its current)
 
 
 @dataclass
@@ -332,7 +333,8 @@ class FlightSequence:
             out.events.append((WARNING, f"{cmd.name.lower()} refused in {ph.value}"))
 
     def _motor_failure(self, i: FlightInputs, out: FlightOutput) -> bool:
-        """A motor emergency, or a motor that stopped while the sequence needs all six. A stale
+        """A motor emergency, a motor that stopped while the sequence needs all six, or one
+        that spins without its propeller (``propeller_lost``, from its current). A stale
         ``motors/state`` is no evidence either way (the tk3 link's own watchdog judges the
         stream): in the air, cutting the motors for a telemetry gap would be the failure.
         On the ground (motor start, motor stop) the motors are cut; in the air the fault is
@@ -348,6 +350,8 @@ class FlightSequence:
             why = "motor emergency"
         elif spinning_needed and i.n_spinning < N_MOTORS:
             why = f"only {i.n_spinning} motors spinning"
+        elif i.propeller_lost:
+            why = f"motor {i.propeller_lost} propeller lost"
         else:
             return False
         if self.phase in AIRBORNE:

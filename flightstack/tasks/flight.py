@@ -35,6 +35,7 @@ an emergency stop after ``flight.motor_stop_timeout_s``).
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -50,6 +51,7 @@ from ..control.flight_sequence import (
     SequenceParams,
 )
 from ..control.flight_trajectories import FlightTrajectories, TipModel
+from ..control.propeller_loss import PropellerLossJudge
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ArmState, EePose, Event, MotorControl, MotorState, State
 from ..core.worker import Job, Worker
@@ -118,6 +120,10 @@ class FlightTask(Task):
         super().__init__(timing, name)
         self.model = model
         self.cfg = cfg
+        self.propeller_judge = PropellerLossJudge(
+            cfg.propeller_loss_current_ratio, cfg.propeller_loss_s, cfg.propeller_loss_speed_min_hz
+        )
+        self._t_motors = math.nan
         self.player = player
         self.controller = controller
         self.worker = worker
@@ -261,9 +267,18 @@ class FlightTask(Task):
             motors_fresh=motors_ok,
             n_spinning=int(np.count_nonzero(status & SPINNING)) if motors_ok else 0,
             motor_emergency=bool(np.any(status & EMERGENCY)) if motors_ok else False,
+            propeller_lost=self._propeller_lost(t_s, mot) if motors_ok else 0,
             played=played,
             last_ref=p.last,
         )
+
+    def _propeller_lost(self, t_s: float, mot: MotorState) -> int:
+        """The motor judged to spin without its propeller (0: none); each new telemetry
+        sample is judged once."""
+        if mot.t_sample_s != self._t_motors:
+            self._t_motors = mot.t_sample_s
+            self.propeller_judge.update(mot.t_sample_s, mot.prop_speed_hz, mot.current_a)
+        return self.propeller_judge.lost
 
     def _emit(self, t_s: float, events: list[tuple[int, str]]) -> None:
         for severity, text in events:
