@@ -350,7 +350,7 @@ class FlightSequence:
             why = "motor emergency"
         elif spinning_needed and i.n_spinning < N_MOTORS:
             why = f"only {i.n_spinning} motors spinning"
-        elif i.propeller_lost:
+        elif i.propeller_lost and self.phase in AIRBORNE:  # (on the ground: nothing to save)
             why = f"motor {i.propeller_lost} propeller lost"
         else:
             return False
