@@ -356,6 +356,11 @@ estimation:
     stale_s: 0.2                        # no pose for 0.2 s: nothing to fly on
     stuck_samples: 20                   # 20 ms: with the board's noise (gyro 3 LSB, acc 40 LSB per
                                         # sample) two identical samples on six axes are ~1e-8
+    late_s: 0.05                        # lockstep: 0 (the sample is the tick's); wall clock: the
+                                        # passive clock's transport delay, ms; a 50 ms host stall
+                                        # is caught up within a tick or two
+    handback_s: 0.3                     # the UKF healthy 0.3 s (30 poses) before it flies again:
+                                        # a delayed IMU made it flicker healthy/unhealthy
     confirm_s: 0.05                     # five 100 Hz poses the UKF gates and this filter accepts
 
 # Eddy-current inspection.

@@ -162,6 +162,12 @@ class MocapOnlyConfig:
     stuck_samples: int = param(
         "-", 2, 100000, "IMU samples bit for bit identical in a row: the IMU is stuck"
     )
+    late_s: float = positive(
+        "s", 1.0, "the newest IMU sample older than this at a tick (for confirm_s): the IMU is late"
+    )
+    handback_s: float = param(
+        "s", 0.0, 10.0, "a bridge ends once the UKF has been healthy again this long"
+    )
     confirm_s: float = param(
         "s",
         0.0,

@@ -110,7 +110,7 @@ class UkfTask(Task):
         v, ee, alt, judge = self.vehicle, self.ee, self.alt, self.imu_judge
         for m in self.q_imu.drain():
             v.imu(m.t_sample_s, m.gyro_R, m.acc_R)
-            judge.sample(m.gyro_R, m.acc_R)
+            judge.sample(m.t_sample_s, m.gyro_R, m.acc_R)
             self._imu_count += 1
         w = self.sub_wrench.get()
         if w is not None and w.t_sample_s != alt.t_wrench_s:  # (500 Hz: new every other tick)

@@ -14,7 +14,7 @@ import pytest
 
 from flightstack.config.robot import load_robot
 from flightstack.estimation.health import Flag
-from flightstack.estimation.imu_fault import DISAGREES, STUCK, ImuFaultJudge
+from flightstack.estimation.imu_fault import DISAGREES, LATE, STUCK, ImuFaultJudge
 from flightstack.estimation.mocap_only import MocapOnlyEstimator
 from flightstack.model.robot_model import build_model
 from flightstack.model.so3 import quat_error
@@ -128,7 +128,7 @@ def test_stuck_samples_latch_a_fault_only_after_the_ukf_was_healthy():
     cfg = load_config().mocap_only
     j = _judge()
     for _ in range(cfg.stuck_samples + 5):
-        j.sample((0.0, 0.0, 0.0), (0.0, 0.0, 9.81))
+        j.sample(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 9.81))
     assert not j.update(0.0, False, COV, True, True)  # a start-up: never judged
     j.update(0.001, True, 0, True, True)
     assert j.update(0.002, True, 0, True, True) and j.fault == STUCK
@@ -142,7 +142,7 @@ def test_noise_never_looks_stuck():
     for _ in range(10 * cfg.stuck_samples):
         g = tuple(np.round(rng.normal(0, 0.003, 3), 3))  # the board's 1e-3 rad/s LSB
         a = tuple(np.round(rng.normal([0, 0, 9.81], 0.04), 3))
-        j.sample(g, a)
+        j.sample(0.0, g, a)
     assert not j.update(0.0, True, 0, True, True) and not j.fault
 
 
@@ -168,16 +168,29 @@ def test_gated_poses_both_gate_are_not_the_imu():
 
 
 def test_an_imu_gap_bridges_without_latching_and_hands_back():
+    cfg = load_config().mocap_only
     j = _judge()
     j.update(0.0, True, 0, True, True)
     assert j.update(0.1, False, GAP | REJECTED, True, True)  # absent IMU: no verdict on it
     assert j.update(0.5, False, GAP | REJECTED, False, True)  # going on while fit
     assert not j.update(0.6, False, GAP, False, False)  # unfit: back to the UKF's
     assert j.update(0.7, False, GAP, True, True)
-    assert not j.update(0.8, True, 0, True, True) and not j.fault  # healthy again
+    assert j.update(0.8, True, 0, True, True)  # healthy again, not for long enough yet
+    assert j.update(0.8 + 0.5 * cfg.handback_s, True, 0, True, True)
+    assert not j.update(0.8 + cfg.handback_s, True, 0, True, True) and not j.fault
 
 
-def test_no_bridge_without_a_consistent_estimate():
+def test_samples_that_arrive_late_latch_a_fault():
+    # a stream delayed by 0.1 s from t = 1.0: a hole of 0.1 s, then every sample 0.1 s old
+    cfg = load_config().mocap_only
     j = _judge()
     j.update(0.0, True, 0, True, True)
-    assert not j.update(0.1, False, STALE, False, False)
+    for k in range(1000, 1200):
+        t = 0.001 * k
+        if k < 1000 or k >= 1100:
+            t_sample = t if k < 1000 else t - 0.1
+            j.sample(t_sample, (t_sample, 0.0, 0.0), (0.0, 0.0, 9.81))
+        j.update(t, k < 1000, 0 if k < 1000 else GAP, True, True)
+        if j.fault:
+            break
+    assert j.fault == LATE and t <= 1.1 + cfg.confirm_s + 0.002
