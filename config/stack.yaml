@@ -59,6 +59,14 @@ links:
     latency_timer_ms: 1.0     # FTDI latency timer set to 1 ms; raise to ~4 in SITL/HIL
     velocity_limit_rad_s: 5.5 # rad/s, below the MX-28's no-load speed
     health_period_s: 0.5
+    # rad, (0.005, 1]: a servo whose reading has not changed while its commands, as the servo
+    # shapes them (0.229 rev/min units, the robot's profile acceleration), turned it by more
+    # than this is frozen (a status packet has no sequence number): the arm state is not ok, as
+    # for a servo that does not answer. 0.05 rad is 33 encoder ticks (one is 1.5 mrad), so a
+    # servo that tracks its profile that loosely still reads a change; at the tip it is 3.4 cm
+    # (joint 1's motor, 0.67 m reach) or 1.9 cm (joint 2's, 0.38 m), about the holder
+    # spring's 2 cm stroke
+    frozen_motion_rad: 0.05
     cycle_hz: 100             # Hz, (0, 1000]: bus cycles (sync write + read) per second
   mocap:                      # OptiTrack NatNet, unicast
     host: 127.0.0.1
@@ -72,6 +80,30 @@ links:
                               # frozen (real poses carry noise): published untracked
     max_latency_s: 0.1        # s, [0.001, 1]: MoCap latency is 5-25 ms; a pose older than this
                               # on arrival is published untracked (late fusion fails beyond)
+    # The end-effector's body, judged each frame (flightstack/estimation/mocap_consistency.py):
+    # published untracked (so: stale in the estimator, the rigid kinematics in the controller,
+    # "end-effector mocap lost") once half of its last `window` frames are implausible, until
+    # none is. A pose is implausible when
+    ee_check:
+      # ... it moved from the previous frame by more than speed_max_m_s x dt + step_noise_m:
+      # m/s, [0.1, 20]: twice the fastest tip the references fly (vehicle 0.7 m/s, turning
+      # 0.5 rad/s at the ~0.5 m lever, joints 0.5 rad/s over 0.67 and 0.38 m: 1.5 m/s)
+      speed_max_m_s: 3.0
+      # m, [0.001, 1]: 3.5 std of a step's norm with 1 cm of noise per pose and axis (the
+      # degraded-MoCap scenario, where the inspection still flies); a 30 cm noise fails it
+      step_noise_m: 0.05
+      # ... or turned by more than rate_max_rad_s x dt + step_noise_rad: rad/s, [0.1, 50]:
+      # over three times the vehicle's 0.5 rad/s plus both joints' 0.5 rad/s
+      rate_max_rad_s: 5.0
+      step_noise_rad: 0.3     # rad, [0.001, 3.2]: 3.5 std of a step with 2 deg per pose and axis
+      # ... or its tip, in the vehicle body's frame, is farther than this from the nominal
+      # kinematics of the measured joints (judged with the vehicle's body tracked and
+      # plausible, and the arm state ok): m, [0.01, 1]. The legitimate offset is the arm's
+      # elastic deflection (seed-facts Table II: ~0.11 m at the tip at 4.5 N, the most the
+      # arm is loaded) and the nominal model's error (6-8 cm in the nominal SITL flight:
+      # the estimator's deflection)
+      offset_max_m: 0.2
+      window: 10              # frames, [1, 1000]: 0.1 s at 100 Hz, 0.33 s at 30 Hz
     server: ""                # robot: "<MoCap PC ip>:1510" (Motive's command port)
   ec:                         # eddy-current instrument
     device: /dev/ttyUSB2

@@ -148,8 +148,10 @@ TASK_FACTORIES: dict[str, TaskFactory] = {
     "fc_rx": lambda ctx, t: FcRxTask(t, ctx.fc(), ctx.cfg.links),
     "fc_tx": lambda ctx, t: FcTxTask(t, ctx.fc()),
     "fc_ack": lambda ctx, t: FcAckTask(t, ctx.fc()),
-    "arm_link": lambda ctx, t: ArmLinkTask(t, ctx.arm(), ctx.cfg.links),
-    "mocap_link": lambda ctx, t: MocapLinkTask(t, ctx.mocap(), ctx.cfg.links),
+    "arm_link": lambda ctx, t: ArmLinkTask(
+        t, ctx.arm(), ctx.cfg.links, tuple(ctx.model().a_motor_max_rad_s2.tolist())
+    ),
+    "mocap_link": lambda ctx, t: MocapLinkTask(t, ctx.mocap(), ctx.cfg.links, ctx.model()),
     "ec_link": lambda ctx, t: EcLinkTask(t, ctx.ec(), ctx.cfg.links),
     "ec": lambda ctx, t: make_ec_features_task(t, ctx.cfg.inspection),
     "logger": make_logger_task,

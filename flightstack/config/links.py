@@ -58,6 +58,14 @@ class ArmSection:
     latency_timer_ms: float = param("ms", 0.5, 20, "SDK packet timeout base (see docs/links.md)")
     velocity_limit_rad_s: float = param("rad/s", 0, 10, "motor commands are clamped to this")
     health_period_s: float = param("s", 0.01, 10, "period of the error/voltage/temperature reads")
+    frozen_motion_rad: float = param(
+        "rad",
+        0.005,
+        1.0,
+        "a servo's reading unchanged while its commands (slewed at its profile acceleration) "
+        "turned it by more than this is frozen: the arm state is not ok (drivers/arm_judge.py)",
+        lo_open=True,
+    )
     cycle_hz: float = param(
         "Hz",
         1,
@@ -71,6 +79,23 @@ class ArmSection:
 @dataclass(frozen=True)
 class MocapBody:
     streaming_id: int = param("-", 1, 65535, "rigid body id in the MoCap system")
+
+
+@dataclass(frozen=True)
+class EeCheck:
+    """Judging the end-effector's body against itself, the vehicle's and the arm's kinematics
+    (estimation/mocap_consistency.py): an implausible body is published untracked."""
+
+    speed_max_m_s: float = param("m/s", 0.1, 20, "the ee body faster than this between frames...")
+    step_noise_m: float = param("m", 0.001, 1, "...plus this much pose noise: implausible")
+    rate_max_rad_s: float = param("rad/s", 0.1, 50, "the same in rotation...")
+    step_noise_rad: float = param("rad", 0.001, 3.2, "...plus this much attitude noise")
+    offset_max_m: float = param(
+        "m", 0.01, 1, "tip farther than this from the vehicle body's rigid kinematics: implausible"
+    )
+    window: int = param(
+        "frames", 1, 1000, "inconsistent: half of this many frames implausible; clear: none"
+    )
 
 
 @dataclass(frozen=True)
@@ -88,6 +113,7 @@ class MocapSection:
         "frames", 2, 1000, "a pose repeated bit for bit this many frames: untracked (frozen)"
     )
     max_latency_s: float = param("s", 0.001, 1, "a pose older than this on arrival: untracked")
+    ee_check: EeCheck
     server: str = param(
         "-",
         doc="'ip:port' of the NatNet server's command port: a connect request is sent there at "

@@ -14,6 +14,14 @@ driver. In lockstep SITL the cycle runs inside
 the task, at a fixed tick (reproducible: the simulator answers from the step the tick's
 acknowledgement made), and the time spent waiting for its answer is declared as
 ``wait_s``, not counted against the budget.
+
+**Frozen readings.** A servo whose present position stays the same while the commands written
+to it must have turned it by more than ``links.arm.frozen_motion_rad``
+(:class:`~flightstack.drivers.arm_judge.FrozenServoJudge`) answers with values that are not
+its shaft's: the state is published not ``ok`` (as when a servo does not answer) until that
+reading changes again, flagged on ``health`` and told once on ``events``. Believed, a frozen
+reading made the joint law drive the arm on and on towards a target it never saw reached, and
+the controller fly the vehicle on a tip that was not there (into the pipe in the fault matrix).
 """
 
 from __future__ import annotations
@@ -23,13 +31,15 @@ import sys
 
 from ..config.links import ArmSection, LinksConfig
 from ..core.executive import Task, TaskBus, TaskTiming
-from ..core.msgs import ArmCmd, ArmState, ComponentHealth
+from ..core.msgs import ArmCmd, ArmState, ComponentHealth, Event
 from ..drivers.arm_dynamixel import MX28_2, MX64_2, ArmConfig, DynamixelArm
+from ..drivers.arm_judge import FrozenServoJudge
 from ..drivers.arm_process import ArmBusProcess, ArmCycle
 
 SERVO_IDS = (1, 2)  # joint 1: MX-64 (2.0), joint 2: MX-28 (2.0)
 COMMAND_STALE_S = 0.5
 HEALTH_PERIOD_S = 0.1
+SILENT, HW_ERROR, FROZEN = 1, 2, 4  # health flags
 
 
 def arm_config(section: ArmSection) -> ArmConfig:
@@ -50,13 +60,18 @@ def make_arm(section: ArmSection) -> DynamixelArm:
 
 class ArmLinkTask(Task):
     inputs = ("arm/cmd",)
-    outputs = ("arm/state", "health")
+    outputs = ("arm/state", "health", "events")
 
     def __init__(
-        self, timing: TaskTiming, driver: DynamixelArm | ArmBusProcess, links: LinksConfig
+        self,
+        timing: TaskTiming,
+        driver: DynamixelArm | ArmBusProcess,
+        links: LinksConfig,
+        accel_rad_s2: tuple[float, ...],
     ):
         """``driver``: an opened arm, cycled inside the task (lockstep), or the arm's process
-        (wall clock)."""
+        (wall clock); ``accel_rad_s2``: the servos' profile accelerations (the robot model's
+        ``a_motor_max_rad_s2``), for the frozen-reading judge."""
         super().__init__(timing, "arm_link")
         self.arm = driver if isinstance(driver, DynamixelArm) else None
         self.bus_process = driver if isinstance(driver, ArmBusProcess) else None
@@ -75,11 +90,17 @@ class ArmLinkTask(Task):
         self._last_ok_s = -math.inf
         self._next_health_s = 0.0
         self.cycle_errors = 0  # cycles that raised (a bus gone): reported, retried
+        a = links.arm
+        self.judge = FrozenServoJudge(
+            len(SERVO_IDS), a.frozen_motion_rad, accel_rad_s2, a.velocity_limit_rad_s
+        )
+        self._frozen = [False] * len(SERVO_IDS)
 
     def setup(self, bus: TaskBus) -> None:
         self.sub_cmd = bus.latest("arm/cmd", ArmCmd)
         self.pub_state = bus.publisher("arm/state", ArmState)
         self.pub_health = bus.publisher("health", ComponentHealth)
+        self.pub_event = bus.publisher("events", Event)
 
     def _command(self, t_s: float) -> list[float]:
         cmd = self.sub_cmd.get()
@@ -94,10 +115,14 @@ class ArmLinkTask(Task):
             if cycle is not None:
                 self._on_cycle(cycle, t_s)
             if due:
-                self.bus_process.request(self._command(t_s), t_s)
+                v = self._command(t_s)
+                self.judge.command(t_s, v)
+                self.bus_process.request(v, t_s)
         elif due:
             blocked = self.arm.blocked_s
-            self.arm.write_velocities(self._command(t_s))
+            v = self._command(t_s)
+            self.judge.command(t_s, v)
+            self.arm.write_velocities(v)
             reading = self.arm.read_state()
             health = self.arm.poll_health(t_s)
             self.wait_s = self.arm.blocked_s - blocked
@@ -116,6 +141,9 @@ class ArmLinkTask(Task):
             self._hw_error[j] = h.hardware_error
         if c.reading is not None:
             self._last_ok_s = t_s
+            frozen = self.judge.reading(c.t_sample_s, c.reading.position_rad)
+            if frozen != self._frozen:
+                self._report_frozen(t_s, frozen)
             self.pub_state.publish(
                 ArmState(
                     t_s,
@@ -125,13 +153,31 @@ class ArmLinkTask(Task):
                     voltage_v=self._voltage,
                     temperature_c=self._temperature,
                     hw_error=self._hw_error,
-                    ok=True,
+                    ok=not any(frozen),
                 )
             )
 
+    def _report_frozen(self, t_s: float, frozen: list[bool]) -> None:
+        for j, (was, now) in enumerate(zip(self._frozen, frozen, strict=True)):
+            if was == now:
+                continue
+            if now:
+                sev, text = (
+                    Event.ERROR,
+                    (
+                        f"servo {SERVO_IDS[j]} reading frozen: {self.judge.expected_rad[j]:+.3f} "
+                        "rad commanded since it changed: arm state not ok"
+                    ),
+                )
+            else:
+                sev, text = Event.INFO, f"servo {SERVO_IDS[j]} reading moves again"
+            self.pub_event.publish(Event(t_s, t_s, severity=sev, source=self.name, text=text))
+        self._frozen = list(frozen)
+
     def _publish_health(self, t_s: float) -> None:
         silent = t_s - self._last_ok_s > self.silent_after_s
-        bad = silent or any(self._hw_error)
+        frozen = any(self._frozen)
+        bad = silent or any(self._hw_error) or frozen
         driver = self.bus_process if self.bus_process is not None else self.arm
         c = driver.counters()
         skips = self.bus_process.busy_skips if self.bus_process is not None else 0
@@ -141,13 +187,16 @@ class ArmLinkTask(Task):
                 t_s,
                 component="arm",
                 level=ComponentHealth.FAILED if bad else ComponentHealth.OK,
-                flags=int(silent) | (int(any(self._hw_error)) << 1),
+                flags=SILENT * silent + HW_ERROR * any(self._hw_error) + FROZEN * frozen,
                 rate_hz=self.timing.rate_hz / self._every if not silent else 0.0,
                 errors=c.get("write_failures", 0)
                 + c.get("read_failures", 0)
                 + c.get("health_failures", 0)
-                + self.cycle_errors,
-                text="silent" if silent else f"hw_error {self._hw_error} busy {skips}",
+                + self.cycle_errors
+                + self.judge.judged,
+                text="silent"
+                if silent
+                else f"hw_error {self._hw_error} frozen {self._frozen} busy {skips}",
             )
         )
 

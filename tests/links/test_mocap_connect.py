@@ -8,7 +8,7 @@ import struct
 
 import pytest
 
-from flightstack.config.links import MocapBody, MocapSection
+from flightstack.config.links import EeCheck, MocapBody, MocapSection
 from flightstack.drivers.natnet import NAT_CONNECT, NatNetError
 from flightstack.tasks.mocap_link import make_mocap
 
@@ -16,7 +16,7 @@ from flightstack.tasks.mocap_link import make_mocap
 def section(**kw) -> MocapSection:
     base = dict(host="127.0.0.1", port=0, clock_hz=1e6, bodies={"othex": MocapBody(1)},
                 allow_lan=False, stuck_frames=5, max_latency_s=0.1,
-                server="")  # fmt: skip
+                ee_check=EeCheck(3.0, 0.05, 5.0, 0.3, 0.2, 10), server="")  # fmt: skip
     base.update(kw)
     return MocapSection(**base)
 

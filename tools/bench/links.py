@@ -40,6 +40,7 @@ import numpy as np
 from _common import calib_us, pct, report
 
 from flightstack.app import build_daemon
+from flightstack.config.robot import load_robot
 from flightstack.config.stack import load_stack
 from flightstack.core.bus import InMemoryBus
 from flightstack.core.executive import TaskBus, TaskTiming
@@ -47,6 +48,7 @@ from flightstack.core.msgs import MotorCmd, MotorControl
 from flightstack.drivers import tk3
 from flightstack.drivers.ec_serial import EcLink, encode_command
 from flightstack.drivers.tk3_sequencer import Phase
+from flightstack.model.robot_model import build_model
 from flightstack.tasks.ec_link import EcLinkTask
 from flightstack.tasks.fc_link import FcAckTask, FcLink, FcRxTask, FcTxTask
 from flightstack.tasks.mocap_link import MocapLinkTask, make_mocap
@@ -242,7 +244,9 @@ def mocap_steps(n: int) -> dict[str, tuple[float, float]]:
     cfg = load_stack(ROOT / "config/stack.yaml")
     section = replace(cfg.links.mocap, port=0)
     client = make_mocap(section)
-    task = MocapLinkTask(TaskTiming(1000.0, 150.0, 1), client, replace(cfg.links, mocap=section))
+    links = replace(cfg.links, mocap=section)
+    model = build_model(load_robot(ROOT / "config/robot/othex.yaml"))
+    task = MocapLinkTask(TaskTiming(1000.0, 150.0, 1), client, links, model)
     _bus_for(task)
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     times: dict[str, list[float]] = {"mocap_link_idle": [], "mocap_link_frame": []}
