@@ -329,7 +329,7 @@ class ArmState(Message):
         F("voltage_v", "d", 2, "V", "-", "servo input voltages"),
         F("temperature_c", "d", 2, "degC", "-", "servo temperatures"),
         F("hw_error", "B", 2, "-", "-", "hardware error status bits per servo"),
-        F("ok", "?", doc="both servos answered this cycle"),
+        F("ok", "?", doc="both servos answered this cycle, their readings not frozen"),
     )
     __slots__ = _slots(FIELDS)
 

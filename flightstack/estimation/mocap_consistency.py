@@ -24,7 +24,8 @@ half of its last ``window`` frames are, and consistent again when none of them i
 large as the degraded-MoCap scenario's (1 cm, 2 deg per pose) fails a test in fewer than one
 frame in 10^4; noise of 0.3 m per pose fails one in nearly every frame.
 
-Pure: poses, joint angles and times in, a verdict out. No clock, no I/O.
+Pure: poses, joint angles and times in, a verdict out, in plain floats (it runs in the MoCap
+link's tick, ~20 us a frame). No clock, no I/O.
 """
 
 from __future__ import annotations
@@ -33,9 +34,6 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-import numpy as np
-
-from ..model.arm import ee_pose_R
 from ..model.robot_model import RobotModel
 
 
@@ -54,25 +52,15 @@ class EeJudgeLimits:
 @dataclass(slots=True)
 class BodyPose:
     t_capture_s: float
-    p_W: np.ndarray  # (3,)
-    q_W: np.ndarray  # (4,) [w, x, y, z]
+    p_W: tuple[float, float, float]  # m
+    q_W: tuple[float, float, float, float]  # [w, x, y, z]
 
 
-def _rotation(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = (float(c) for c in q / np.linalg.norm(q))
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def _angle(q0: np.ndarray, q1: np.ndarray) -> float:
+def _angle(q0, q1) -> float:
     """The rotation angle between two orientations (rad, in [0, pi])."""
-    d = abs(float(np.dot(q0, q1))) / float(np.linalg.norm(q0) * np.linalg.norm(q1))
-    return 2.0 * math.acos(min(1.0, d))
+    d = abs(sum(a * b for a, b in zip(q0, q1, strict=True)))
+    n = math.sqrt(sum(a * a for a in q0) * sum(b * b for b in q1))
+    return 2.0 * math.acos(min(1.0, d / n))
 
 
 class StepTest:
@@ -90,12 +78,40 @@ class StepTest:
         if not 0.0 < dt <= self.lim.max_gap_s:
             return True  # nothing to compare with (a gap, a repeated or reordered frame)
         lim = self.lim
-        step = float(np.linalg.norm(pose.p_W - last.p_W))
-        turn = _angle(pose.q_W, last.q_W)
-        return (
-            step <= lim.speed_max_m_s * dt + lim.step_noise_m
-            and turn <= lim.rate_max_rad_s * dt + lim.step_noise_rad
-        )
+        step = math.dist(pose.p_W, last.p_W)
+        if step > lim.speed_max_m_s * dt + lim.step_noise_m:
+            return False
+        return _angle(pose.q_W, last.q_W) <= lim.rate_max_rad_s * dt + lim.step_noise_rad
+
+
+class _TipPosition:
+    """``p_R_E(q_arm)`` of :func:`~flightstack.model.arm.ee_pose_R` in plain floats (a 4x4
+    numpy chain costs more than the arithmetic at this size; tested equal to it)."""
+
+    def __init__(self, model: RobotModel):
+        T = model.T_R_B
+        self.R_R_B = tuple(tuple(r) for r in T[:3, :3].tolist())
+        self.p_R_B = tuple(T[:3, 3].tolist())
+        self.dh = [tuple(row) for row in model.dh.tolist()]  # a, alpha, d, theta offset
+        self.J_AM = tuple(tuple(r) for r in model.J_AM.tolist())
+        self.tool_m = float(model.tool_length_m)
+
+    def __call__(self, q_motor) -> tuple[float, float, float]:
+        (a00, a01), (a10, a11) = self.J_AM
+        m0, m1 = q_motor
+        q = (a00 * m0 + a01 * m1, a10 * m0 + a11 * m1)
+        R, p = self.R_R_B, self.p_R_B
+        for i in range(2):
+            a, alpha, d, off = self.dh[i]
+            th = q[i] + off
+            ct, st, ca, sa = math.cos(th), math.sin(th), math.cos(alpha), math.sin(alpha)
+            A = ((ct, -st * ca, st * sa), (st, ct * ca, -ct * sa), (0.0, sa, ca))
+            p = tuple(R[r][0] * a * ct + R[r][1] * a * st + R[r][2] * d + p[r] for r in range(3))
+            R = tuple(
+                tuple(sum(R[r][k] * A[k][c] for k in range(3)) for c in range(3)) for r in range(3)
+            )
+        x = self.tool_m  # E's origin: the tool's length along x_J2 (model.arm.arm_transforms)
+        return tuple(R[r][0] * x + p[r] for r in range(3))
 
 
 class EeMocapJudge:
@@ -104,20 +120,21 @@ class EeMocapJudge:
     def __init__(self, model: RobotModel, limits: EeJudgeLimits):
         if limits.window < 1:
             raise ValueError("EeMocapJudge: window must be >= 1")
-        self.model = model
         self.lim = limits
+        self.tip = _TipPosition(model)
         self.ee_steps = StepTest(limits)
         self.vehicle_steps = StepTest(limits)
         self._vehicle: tuple[BodyPose, bool] | None = None  # its last pose, plausible
-        self._arm: tuple[float, np.ndarray, np.ndarray] | None = None  # t, q_motor, v_motor
+        self._arm: tuple[float, tuple, tuple] | None = None  # t, q_motor, v_motor
         self._recent: deque[bool] = deque(maxlen=limits.window)  # implausible, per ee frame
+        self._n_bad = 0  # in _recent
         self.inconsistent = False
         self.implausible = 0  # ee frames that failed a test
         self.last_offset_m = math.nan  # |y| of the last frame judged for consistency
 
-    def arm(self, t_sample_s: float, q_motor: np.ndarray, v_motor: np.ndarray) -> None:
+    def arm(self, t_sample_s: float, q_motor, v_motor) -> None:
         """The joints as measured (motor side, an ``ok`` arm state)."""
-        self._arm = (t_sample_s, np.array(q_motor, dtype=float), np.array(v_motor, dtype=float))
+        self._arm = (t_sample_s, tuple(map(float, q_motor)), tuple(map(float, v_motor)))
 
     def arm_lost(self) -> None:
         """The arm state is not usable (not ok, a hardware error): no consistency test."""
@@ -140,27 +157,45 @@ class EeMocapJudge:
                 self.last_offset_m = offset
                 bad = offset > self.lim.offset_max_m
         self.implausible += bad
-        self._recent.append(bad)
-        n_bad = sum(self._recent)
-        if not self.inconsistent and 2 * n_bad >= self.lim.window:
+        recent = self._recent
+        if len(recent) == recent.maxlen:
+            self._n_bad -= recent[0]
+        recent.append(bad)
+        self._n_bad += bad
+        if not self.inconsistent and 2 * self._n_bad >= self.lim.window:
             self.inconsistent = True
-        elif self.inconsistent and n_bad == 0 and len(self._recent) == self.lim.window:
+        elif self.inconsistent and self._n_bad == 0 and len(recent) == recent.maxlen:
             self.inconsistent = False
         return self.inconsistent
 
     def _offset(self, pose: BodyPose) -> float | None:
         """|y| (module doc), or None when it cannot blame the ee body."""
-        veh, arm = self._vehicle, self._arm
-        if veh is None or arm is None:
+        veh, arm_sample = self._vehicle, self._arm
+        if veh is None or arm_sample is None:
             return None
         vpose, vplausible = veh
         if not vplausible or vpose.t_capture_s != pose.t_capture_s:
             return None
-        t_arm, q_m, v_m = arm
+        t_arm, (m0, m1), (w0, w1) = arm_sample
         h = pose.t_capture_s - t_arm
         if abs(h) > self.lim.arm_max_age_s:
             return None
-        J = self.model.J_AM
-        p_R_E, _ = ee_pose_R(self.model, J @ (q_m + v_m * h))
-        y = _rotation(vpose.q_W).T @ (pose.p_W - vpose.p_W) - p_R_E
-        return float(np.linalg.norm(y))
+        tx, ty, tz = self.tip((m0 + w0 * h, m1 + w1 * h))
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rotation_rows(vpose.q_W)
+        ex, ey, ez = (a - b for a, b in zip(pose.p_W, vpose.p_W, strict=True))
+        return math.sqrt(
+            (r00 * ex + r10 * ey + r20 * ez - tx) ** 2
+            + (r01 * ex + r11 * ey + r21 * ez - ty) ** 2
+            + (r02 * ex + r12 * ey + r22 * ez - tz) ** 2
+        )
+
+
+def _rotation_rows(q):
+    """The rotation matrix of ``q`` ([w, x, y, z], normalised here), as three row tuples."""
+    n = math.sqrt(sum(c * c for c in q))
+    w, x, y, z = (c / n for c in q)
+    return (
+        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+    )

@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from ..config.links import EeCheck, LinksConfig, MocapSection
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ArmState, ComponentHealth, Event, MocapPose
@@ -138,13 +136,13 @@ class MocapLinkTask(Task):
     def _judge(self, t_s: float, p, tracked: bool) -> bool:
         """Whether the body is published tracked, after the ee judge (module doc)."""
         if p.name == VEHICLE_BODY:
-            pose = BodyPose(p.t_capture_s, np.array(p.p_W_m), np.array(p.q_wxyz))
+            pose = BodyPose(p.t_capture_s, p.p_W_m, p.q_wxyz)
             self.ee_judge.vehicle(pose if tracked else None)
             return tracked
         if p.name != EE_BODY or not tracked:
             return tracked
         was = self.ee_judge.inconsistent
-        bad = self.ee_judge.ee(BodyPose(p.t_capture_s, np.array(p.p_W_m), np.array(p.q_wxyz)))
+        bad = self.ee_judge.ee(BodyPose(p.t_capture_s, p.p_W_m, p.q_wxyz))
         if bad != was:
             j = self.ee_judge
             text = (

@@ -11,7 +11,7 @@ import pytest
 
 from flightstack.config.robot import load_robot
 from flightstack.config.stack import load_stack
-from flightstack.estimation.mocap_consistency import BodyPose, EeMocapJudge
+from flightstack.estimation.mocap_consistency import BodyPose, EeMocapJudge, _TipPosition
 from flightstack.model import arm
 from flightstack.model.robot_model import build_model
 from flightstack.model.so3 import quat_exp, quat_mul, rot_to_quat
@@ -186,3 +186,12 @@ def test_without_the_joints_the_offset_is_not_judged(model, limits, flight):
         t = i * 0.01
         judge.vehicle(BodyPose(t, truth.p_W[0], truth.q_W_R[0]))
         assert not judge.ee(BodyPose(t, far, q_E[0]))
+
+
+def test_the_float_kinematics_are_the_models(model):
+    tip = _TipPosition(model)
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        q_motor = rng.uniform(-2.5, 2.5, 2)
+        p_R_E, _ = arm.ee_pose_R(model, model.J_AM @ q_motor)
+        assert np.allclose(tip(q_motor), p_R_E, atol=1e-12)
