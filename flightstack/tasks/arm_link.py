@@ -116,12 +116,12 @@ class ArmLinkTask(Task):
                 self._on_cycle(cycle, t_s)
             if due:
                 v = self._command(t_s)
-                self.judge.command(t_s, v)
+                self._judge_command(t_s, v)
                 self.bus_process.request(v, t_s)
         elif due:
             blocked = self.arm.blocked_s
             v = self._command(t_s)
-            self.judge.command(t_s, v)
+            self._judge_command(t_s, v)
             self.arm.write_velocities(v)
             reading = self.arm.read_state()
             health = self.arm.poll_health(t_s)
@@ -130,6 +130,11 @@ class ArmLinkTask(Task):
         if t_s >= self._next_health_s:
             self._next_health_s = t_s + HEALTH_PERIOD_S
             self._publish_health(t_s)
+
+    def _judge_command(self, t_s: float, v: list[float]) -> None:
+        # a servo with a hardware error has switched its torque off: commands do not turn it
+        # (its error is the fault already; a judge counting them would flap on its swinging)
+        self.judge.command(t_s, [0.0 if e else x for x, e in zip(v, self._hw_error, strict=True)])
 
     def _on_cycle(self, c: ArmCycle, t_s: float) -> None:
         if c.error:

@@ -139,3 +139,40 @@ def test_an_ee_body_turned_to_noise_is_published_untracked(cfg, model):
     finally:
         udp.close()
         task.shutdown()
+
+
+def test_a_servo_with_a_hardware_error_is_not_judged_frozen_again(serve, cfg):
+    # an overload switches the servo's torque off: it does not turn, whatever it is told, and
+    # its link swings (its reading changes now and then). Its error is the fault (arm/state
+    # carries it); the commands it ignores are not counted, so the swinging does not make the
+    # reading frozen again and again (before the error is read, the unmoving servo may be)
+    bus_dev = DynamixelBus()
+    server, port = serve(bus_dev)
+    links = replace(cfg.links, arm=replace(cfg.links.arm, device=port.path, latency_timer_ms=4.0))
+    driver = make_arm(links.arm)
+    driver.open()
+    task = ArmLinkTask(TaskTiming(100.0, 5000.0, 4), driver, links, ACCEL)
+    bus = InMemoryBus()
+    task.setup(TaskBus(bus, task))
+    cmd = bus.publisher("arm/cmd", ArmCmd)
+    states, events = bus.queue("arm/state", 1000), bus.queue("events", 100)
+    position = 1.2
+    with server.lock:
+        bus_dev.servo(2).set_hardware_error(0x20)  # overload
+    try:
+        for k in range(300):
+            t = k * CYCLE_S
+            cmd.publish(ArmCmd(t, t, v_motor=np.array([0.0, 0.5]), enable=True))
+            if k >= 100 and (k - 100) % 30 == 0:  # from 1 s on, a tick every 0.3 s: swinging
+                position += POSITION_UNIT_RAD
+                with server.lock:
+                    bus_dev.servo(2).set_measurement(position, 0.0, 12.0, 40.0)
+            task.step(t)
+        got = states.drain()
+        known = next(m.t_sample_s for m in got if m.hw_error[1] == 0x20)
+        assert known <= 1.0  # the health read of servo 2 (every 0.5 s, in turn)
+        assert all(m.ok for m in got if m.t_sample_s >= 1.0)
+        frozen = [e for e in events.drain() if isinstance(e, Event) and "frozen" in e.text]
+        assert all(e.t_pub_s < known + CYCLE_S for e in frozen)
+    finally:
+        task.shutdown()
