@@ -5,10 +5,11 @@ A fault names a device (``imu``, ``mocap``, ``ec``, ``motors``, ``servos``), a k
 magnitude. ``stall`` and ``thrust_loss`` act on the physics and the plant applies them
 (a stalled motor stops with its emergency flag; a stalled servo shuts its torque off with an
 overload error; ``thrust_loss`` scales a propeller's thrust and drag by ``1 - magnitude``:
-the shaft load, and the current it draws, go with it). The other kinds change what a device emits, so the device emulators apply them, reading which faults
-are active from the plant: ``off`` (nothing sent), ``stuck`` (the last value repeated),
-``noisy`` (extra noise, ``magnitude`` times the configured std), ``delayed`` (``magnitude``
-seconds more latency) and ``garbage`` (corrupted bytes on the wire).
+the shaft load, and the current it draws, go with it). The other kinds change what a device
+emits, so the device emulators apply them, reading which faults are active from the plant:
+``off`` (nothing sent), ``stuck`` (the last value repeated), ``noisy`` (extra noise,
+``magnitude`` times the configured std), ``delayed`` (``magnitude`` seconds more latency) and
+``garbage`` (corrupted bytes on the wire).
 """
 
 from __future__ import annotations
