@@ -461,8 +461,12 @@ mission:
     ec_lost_s: 0.3            # 60 EC samples
     battery_low_v: 14.0       # 4S pack: 3.5 V per cell under load
     battery_low_s: 2.0
-    motor_telemetry_s: 1.0    # s, (0, 60]: a motor's M stream below 80 % of its rate this long:
-                              # land (it may have stopped; the tk3 link reports, never cuts)
+    motor_telemetry_s: 1.5    # s, (0, 60]: a motor's M stream below 80 % of its rate this long:
+                              # land (it may have stopped; the tk3 link reports, never cuts).
+                              # The rate is over 0.25 s windows: a 1 s garbage burst, which
+                              # must be flown through, reads low for up to 1.25 s (at 1.0 it
+                              # aborted the push in the fault matrix); a stopped motor shows
+                              # in the attitude long before
     overrun_ratio_max: 0.2    # a fifth of the base periods missed (the executive fell
                               # behind its clock), or
     overrun_stall_max_s: 0.02 # s, (0, 10]: a tick 20 ms late (ten control periods, half the
