@@ -102,7 +102,7 @@ class ImuFaultJudge:
         if self.bridging:
             self.bridging = alt_fit
         else:
-            self.bridging = alt_consistent and not ukf_healthy
+            self.bridging = alt_consistent and alt_fit and not ukf_healthy
         return self.bridging
 
     def _latch(self, t_s: float, why: str) -> None:

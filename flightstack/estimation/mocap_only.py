@@ -20,7 +20,8 @@ of the robot file), modelled as a first-order lag on the commanded wrench.
 Contract: :meth:`MocapOnlyEstimator.pose` fuses a pose (capture time in the stack's clock,
 MoCap body pose in W) and says whether it passed the gate; :meth:`at` extrapolates the last
 fused state to a time with the latest wrench (never backwards, at most ``horizon_s`` ahead);
-:meth:`consistent` is true once the filter has converged and its last ``window`` poses all
+:meth:`consistent` is true once the filter has converged, has a fresh pose, and its last
+``window`` poses all
 passed with a mean normalised innovation within ``nis_mean_max``: the MoCap agrees with
 itself and with the model, which is what makes it fit to fly on. Pure: no clock, no I/O.
 """
@@ -240,11 +241,11 @@ class MocapOnlyEstimator:
     def converged(self) -> bool:
         return self.initialised and self.fused >= self._converged_after
 
-    def consistent(self) -> bool:
-        """Converged, and the last ``window`` poses all passed with a mean normalised
-        innovation (6 degrees of freedom) within ``nis_mean_max``."""
+    def consistent(self, t_s: float) -> bool:
+        """Converged, fresh at ``t_s``, and the last ``window`` poses all passed with a mean
+        normalised innovation (6 degrees of freedom) within ``nis_mean_max``."""
         n = self._nis
-        if not self.converged() or len(n) < n.maxlen or self.rejected_in_row:
+        if not (self.converged() and self.fresh(t_s)) or len(n) < n.maxlen or self.rejected_in_row:
             return False
         return sum(n) / len(n) <= self.cfg.nis_mean_max
 

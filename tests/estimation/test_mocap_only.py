@@ -72,7 +72,7 @@ def _fly(
                     np.linalg.norm(omega - truth.omega_R[k]),
                 )
             )
-        assert t < 1.5 or alt.consistent(), f"not consistent at {t:.3f} s"
+        assert t < 1.5 or alt.consistent(t), f"not consistent at {t:.3f} s"
     return np.sqrt(np.mean(np.square(errs), axis=0)), alt
 
 
@@ -99,6 +99,17 @@ def test_without_the_wrench_the_disturbance_state_carries_the_motion(model):
     assert rms[0] < 0.004 and rms[3] < 0.3, rms
 
 
+def test_a_stale_estimate_is_neither_consistent_nor_fit(model):
+    """The MoCap lost: no bridge to start, none to go on with (in SITL, a consistent() that
+    ignored its age started a bridge every other tick after a MoCap loss)."""
+    cfg = load_config().mocap_only
+    _, alt = _fly(model, MocapModel(), 7)
+    t_last = alt.t_s
+    assert alt.consistent(t_last) and alt.fit(t_last)
+    late = t_last + 1.01 * cfg.stale_s
+    assert not alt.consistent(late) and not alt.fit(late)
+
+
 def test_noise_far_beyond_the_configured_is_not_consistent(model):
     """The MoCap ten times noisier than configured (a wrong lab or a noisy body): never fit
     to fly on, so the judge keeps the UKF (or its inertial fallback)."""
@@ -109,8 +120,9 @@ def test_noise_far_beyond_the_configured_is_not_consistent(model):
     alt = MocapOnlyEstimator(cfg.mocap_only, cfg.mocap, model.total_mass_kg, model.J_R_kg_m2, 0.04)
     consistent = []
     for i in np.argsort(frames.k_available, kind="stable"):
-        alt.pose(float(truth.t_s[frames.k_capture[i]]), frames.p_W[i], frames.q_W[i])
-        consistent.append(alt.consistent())
+        t_c = float(truth.t_s[frames.k_capture[i]])
+        alt.pose(t_c, frames.p_W[i], frames.q_W[i])
+        consistent.append(alt.consistent(t_c))
     assert not any(consistent)
 
 
