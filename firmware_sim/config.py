@@ -433,6 +433,8 @@ SCENARIO_SPEC = Section(
                 dropout_prob=Num("-", 0.0, 1.0),
                 glitch_prob=Num("-", 0.0, 1.0),
                 glitch_position_m=Num("m", 0.0, 5.0),
+                occlusion_rate_per_s=Num("1/s", 0.0, 10.0, default=0.0),
+                occlusion_s=Num("s", 0.0, 10.0, default=0.2),
             )
         ),
         ec=Section(

@@ -71,6 +71,8 @@ mocap:
   dropout_prob: 0.0          # a frame is lost with this probability (per body)
   glitch_prob: 0.0           # a frame's position jumps by glitch_position_m (random direction)
   glitch_position_m: 0.1
+  occlusion_rate_per_s: 0.0  # a marker occluded: occlusions start at this mean rate per body
+  occlusion_s: 0.2           # ... and hide the body this long (frames reported untracked)
 
 # Eddy-current probe and instrument, in instrument units (u). The model (ec.py):
 #   w = offset + w_l e^{i liftoff_phase} + w_w e^{i weld_phase} + drift + noise,

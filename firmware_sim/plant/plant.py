@@ -150,7 +150,13 @@ class Plant:
             robot.propeller.speed_max_hz,
         )
         self.mocap = Mocap(
-            scenario.mocap, self.dt_s, stream(seed_, "mocap"), d, ids.othex, ids.ee_site
+            scenario.mocap,
+            self.dt_s,
+            stream(seed_, "mocap"),
+            d,
+            ids.othex,
+            ids.ee_site,
+            stream(seed_, "mocap_occlusion"),
         )
         self.ec = EddyCurrent(scenario.ec, self.dt_s, stream(seed_, "ec"), scenario.weld.width_m)
         self.wind = Wind(

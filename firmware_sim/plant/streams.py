@@ -12,7 +12,15 @@ from types import SimpleNamespace
 
 import numpy as np
 
-STREAM_IDS = {"imu": 1, "mocap": 2, "ec": 3, "wind": 4, "motors": 5, "servos": 6}
+STREAM_IDS = {
+    "imu": 1,
+    "mocap": 2,
+    "ec": 3,
+    "wind": 4,
+    "motors": 5,
+    "servos": 6,
+    "mocap_occlusion": 7,
+}
 
 
 def stream(seed: int, name: str) -> np.random.Generator:

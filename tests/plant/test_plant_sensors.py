@@ -90,3 +90,33 @@ def test_mocap_noise_dropouts_and_glitches(make_plant):
     assert np.mean(~tracked) == pytest.approx(0.1, abs=0.03)
     angle = [2 * np.arccos(min(1.0, abs(f.q_W[0] @ plant.truth().q_W_R))) for f in frames]
     assert np.sqrt(np.mean(np.square(angle)) / 3) == pytest.approx(0.035, rel=0.15)
+
+
+def test_mocap_occlusions_hide_a_body_for_their_duration(make_plant):
+    """0.2 s occlusions at 1 per second per body: runs of untracked frames 0.2 s long (20
+    frames at 100 Hz), each body on its own, at about the configured rate; the other
+    samples (positions, single-frame dropouts) are those of the same seed without them."""
+    occl = {"mocap": {"occlusion_rate_per_s": 1.0, "occlusion_s": 0.2}}
+    with_occ, without = make_plant(QUIET, occl), make_plant(QUIET)
+    frames, plain_frames = [], []
+    for _ in range(60):  # 30 s
+        with_occ.run(500)
+        without.run(500)
+        frames += with_occ.pop_mocap_frames()
+        plain_frames += without.pop_mocap_frames()
+    assert len(frames) == len(plain_frames) == pytest.approx(3000, abs=2)
+    for a, b in zip(frames, plain_frames, strict=True):
+        assert np.array_equal(a.p_W_m, b.p_W_m) and np.array_equal(a.q_W, b.q_W)
+    assert all(f.tracked == (True, True) for f in plain_frames)
+    tracked = np.array([f.tracked for f in frames])
+    for body in range(2):
+        hidden = ~tracked[:, body]
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], hidden.astype(int), [0]])))
+        runs = edges[1::2] - edges[::2]  # lengths of the untracked runs, in frames
+        # a run is one occlusion (20 frames) or back-to-back ones (an occlusion may start at
+        # the first frame after the previous one ended): a multiple of 20 frames
+        assert runs.size >= 10 and np.all(runs % 20 == 0), runs
+        n_occ = int(np.sum(runs // 20))
+        assert 15 <= n_occ <= 45  # ~30 s x 1/s (Poisson: 30 +- 5.5), less those overlapping
+    # the two bodies are occluded independently
+    assert not np.array_equal(tracked[:, 0], tracked[:, 1])
