@@ -1,6 +1,7 @@
 """``tools/experiments``: the paper's experiments flown in lockstep SITL over several seeds.
 
-Experiments (issue 10; ``--only`` selects some of them by name):
+Experiments (issue 10; ``--only`` selects some of them by name; ``--random N`` runs the
+randomized campaign of :mod:`flightstack.campaign` instead):
 
 - ``nominal``, ``mocap_30hz``, ``mocap_noisy``, ``wind_6mps``: the scenario of that name in
   ``config/scenarios/`` flown with the repository's ``config/stack.yaml``;
@@ -823,6 +824,11 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    given = sys.argv[1:] if argv is None else argv
+    if any(a.split("=")[0] in ("--random", "--replay") for a in given):
+        from .campaign import main as campaign_main  # the randomized campaign (issue 18)
+
+        return campaign_main(list(given))
     args = make_parser().parse_args(argv)
     if args.report is not None:
         results, header = load_results(args.report)
