@@ -465,6 +465,8 @@ def run_draw(task: dict, folder: Path, repo: Path = REPO) -> dict:
         "--config",
         str(folder / "stack.yaml"),
     ]
+    if task.get("no_plan_check"):
+        plan_cmd.append("--no-check")
     tp = time.monotonic()
     rc, late = _run_cmd(plan_cmd, repo, folder / "plan.log", task["timeout"])
     res["plan_wall_s"] = time.monotonic() - tp
@@ -707,9 +709,8 @@ def render(draws: dict[int, Draw], results: dict[int, dict], header: dict) -> st
         lines.append("")
     lines += [
         "",
-        "Replay any draw K: `"
-        + replay_command(header["seed"], 0).replace(" 0", " K")
-        + "`, or `tools/experiments --replay DIR/draw-K`.",
+        "Replay any draw K of seed S: `tools/experiments --random 1 --seed S --draw K`, or "
+        "`tools/experiments --replay DIR/draw-K` (its folder).",
     ]
     return "\n".join(lines)
 
@@ -728,6 +729,12 @@ def make_parser() -> argparse.ArgumentParser:
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--random", type=int, metavar="N", help="draws 0..N-1 of --seed")
     g.add_argument("--replay", type=Path, metavar="DRAW_DIR", help="fly a draw's folder again")
+    g.add_argument(
+        "--report-campaign",
+        type=Path,
+        metavar="DIR",
+        help="no runs: rebuild DIR/campaign.md from the draws' folders in DIR",
+    )
     p.add_argument("--seed", type=int, default=1, help="campaign seed (default 1)")
     p.add_argument(
         "--draw",
@@ -746,6 +753,12 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, help="default runs/campaign-<time>")
     p.add_argument("--duration", type=float, default=None, help="simulated s per run at most")
     p.add_argument("--timeout", type=float, default=3600.0, help="wall s per step of a draw")
+    p.add_argument(
+        "--no-plan-check",
+        action="store_true",
+        help="plan without the control-aware closed-loop check (a quick look: the check "
+        "refuses draws the stack would not fly well; the campaign's figures need it)",
+    )
     p.add_argument("--dry-run", action="store_true", help="write the draws' files, fly nothing")
     return p
 
@@ -756,6 +769,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.jobs < 1 or args.seed < 0 or (args.random is not None and args.random < 1):
         print("experiments: --random N and --jobs need N >= 1, --seed >= 0", file=sys.stderr)
         return 2
+    if args.report_campaign is not None:
+        try:
+            print(report_from_folders(args.report_campaign))
+        except (OSError, ValueError, KeyError) as e:
+            print(f"experiments: {e}", file=sys.stderr)
+            return 2
+        return 0
     base = base_files()
     if args.replay is not None:
         try:
@@ -789,6 +809,7 @@ def main(argv: list[str] | None = None) -> int:
             "files": draw_files(d, stack_text),
             "duration": args.duration,
             "timeout": args.timeout,
+            "no_plan_check": args.no_plan_check,
         }
         for d in draws.values()
     ]
@@ -801,7 +822,24 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     where = f"Dask scheduler {args.cluster}" if args.cluster else f"local, {args.jobs} at a time"
     print(f"campaign: {len(tasks)} draw(s) of seed {seed}, {where}, in {out}", flush=True)
-    log = lambda s: print(s, flush=True)  # noqa: E731
+    header = {
+        "seed": seed,
+        "draws": indices,
+        "created": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "where": where,
+        "command": " ".join(["tools/experiments", *argv]),
+        "throughput": None,
+    }
+    done: list[dict] = []
+
+    def log(line: str) -> None:  # after each draw: its line, and the report so far
+        print(line, flush=True)
+        done[:] = [json.loads(f.read_text()) for f in sorted(out.glob("draw-*/result.json"))
+                   if f.parent.name in names]  # fmt: skip
+        if done:
+            write_report(out, draws, done, header)
+
+    names = {t["name"] for t in tasks}
     t0 = time.monotonic()
     try:
         if args.cluster:
@@ -815,29 +853,53 @@ def main(argv: list[str] | None = None) -> int:
         print(f"experiments: {e}", file=sys.stderr)
         return 2
     wall = time.monotonic() - t0
+    header["throughput"] = throughput(results, wall, workers)
+    md = write_report(out, draws, results, header)
+    print(md)
+    print(f"campaign: wrote {out}/campaign.md and campaign.json")
+    return 0 if all(r["status"] in ("passed", "refused") for r in results) else 1
+
+
+def write_report(out: Path, draws: dict[int, Draw], results: Sequence[dict], header: dict) -> str:
+    """``out/campaign.md`` and ``out/campaign.json`` over ``results`` (those done so far)."""
     by_index = {int(r["name"].split("-")[1]): r for r in results}
-    header = {
-        "seed": seed,
-        "draws": indices,
-        "created": time.strftime("%Y-%m-%d %H:%M:%S"),
-        "where": where,
-        "command": " ".join(["tools/experiments", *argv]),
-        "throughput": throughput(results, wall, workers),
-    }
     md = render(draws, by_index, header)
     (out / "campaign.md").write_text(md + "\n")
     doc = {
         **header,
         "ranges": {k: list(v) for k, v in RANGES.items()},
         "results": [
-            {**by_index[k], "params": draws[k].params, "replay": replay_command(seed, k)}
+            {**by_index[k], "params": draws[k].params, "replay": replay_command(draws[k].seed, k)}
             for k in sorted(by_index)
         ],
     }
     (out / "campaign.json").write_text(json.dumps(doc, indent=1) + "\n")
-    print(md)
-    print(f"campaign: wrote {out}/campaign.md and campaign.json")
-    return 0 if all(r["status"] in ("passed", "refused") for r in results) else 1
+    return md
+
+
+def report_from_folders(out: Path) -> str:
+    """The report rebuilt from the draws' folders in ``out`` (``draw.json``, ``result.json``):
+    a campaign stopped early, or folders gathered from several runs. The throughput is then
+    the draws' own wall times run one after the other (one worker)."""
+    draws, results = {}, []
+    for f in sorted(out.glob("draw-*/result.json")):
+        info = json.loads((f.parent / "draw.json").read_text())
+        res = json.loads(f.read_text())
+        k = int(res["name"].split("-")[1])
+        draws[k] = Draw(int(info["seed"]), k, info["params"], {}, {})
+        results.append(res)
+    if not results:
+        raise ValueError(f"{out}: no draw-*/result.json")
+    seeds = sorted({d.seed for d in draws.values()})
+    header = {
+        "seed": seeds[0] if len(seeds) == 1 else seeds,
+        "draws": sorted(draws),
+        "created": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "where": f"rebuilt from the draws' folders in {out}",
+        "command": f"tools/experiments --report-campaign {out}",
+        "throughput": throughput(results, sum(r["wall_s"] for r in results), 1),
+    }
+    return write_report(out, draws, results, header)
 
 
 def throughput(results: Sequence[dict], wall_s: float, workers: int) -> dict:

@@ -825,7 +825,7 @@ def make_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     given = sys.argv[1:] if argv is None else argv
-    if any(a.split("=")[0] in ("--random", "--replay") for a in given):
+    if any(a.split("=")[0] in ("--random", "--replay", "--report-campaign") for a in given):
         from .campaign import main as campaign_main  # the randomized campaign (issue 18)
 
         return campaign_main(list(given))

@@ -29,7 +29,7 @@ ensure_venv() {
   if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
     echo "tools: installing the project and its dependencies into $VENV" >&2
     "$VENV/bin/python" -m pip install --quiet --upgrade pip >&2 || return 1
-    "$VENV/bin/python" -m pip install --quiet -e "$ROOT[test]" >&2 || return 1
+    "$VENV/bin/python" -m pip install --quiet -e "$ROOT[test,cluster]" >&2 || return 1
     echo "$want" >"$stamp"
   fi
 }
