@@ -12,7 +12,8 @@ and so does ``--replay DIR/draw-K`` (the folder's ``draw.json``, checked against
 A draw's run (:func:`run_draw`, one task): its files written into its folder, the mission
 planned by the stack's own planner (``flightstack plan``, control-aware check included); a
 draw the planner refuses (exit 1) is *refused* with the planner's reason and counts apart; a
-planned draw is flown by ``flightstack sitl`` in lockstep (``DIR/draw-K/run``). Its result is
+planned draw is flown by ``flightstack sitl`` in lockstep (``DIR/draw-K/run``), the daemon
+planning the same mission at start-up. Its result is
 ``metrics.json`` plus the smallest propeller-to-pipe clearance of the ground truth.
 
 Runs go ``--jobs`` at a time on this machine, or to a Dask distributed scheduler with
@@ -449,7 +450,11 @@ def run_draw(task: dict, folder: Path, repo: Path = REPO) -> dict:
         (folder / name).write_text(text)
     stack = yaml.safe_load(task["files"]["stack_base.yaml"])
     stack["mission"]["mission_file"] = str((folder / "mission.yaml").resolve())
-    stack["mission"]["plan_file"] = str((folder / "plan.traj.csv").resolve())
+    # The flight plans the same mission again at start-up (the planner is seeded: the same
+    # plan). Flying plan.traj.csv itself (mission.plan_file) is what the tool should do, but
+    # the reference player's compiled kernel rejects a trajectory read from a file (read-only
+    # arrays: TypeError at every tick), so the file is the planner's verdict and record.
+    stack["mission"]["plan_file"] = ""
     (folder / "stack.yaml").write_text(yaml.safe_dump(stack, sort_keys=False))
     py = sys.executable
     res: dict[str, Any] = {"name": task["name"], "status": "error", "reason": "", "metrics": None}

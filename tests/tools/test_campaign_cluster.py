@@ -2,7 +2,8 @@
 as ``--jobs`` runs it) and as a task on a Dask ``LocalCluster`` bound to 127.0.0.1 (as
 ``--cluster`` runs it, the folder shipped back as an archive). The two runs are the same run:
 the same plan, the same simulated truth byte for byte, the same metrics but for the wall-clock
-ones. The draw is planned without the control-aware check and flown for 25 simulated seconds
+ones. The draw (2 short passes: the daemon plans it at start-up quickly) is planned without the
+control-aware check by `flightstack plan` and flown for 25 simulated seconds
 (take-off and the way to the pipe): the suite's one campaign flight, kept short."""
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ def _knots(plan: Path) -> list[str]:
 
 
 def test_a_draw_on_a_local_cluster_is_the_same_run_as_here(tmp_path):
-    draw = cp.make_draw(1, 0, cp.base_files(ROOT))
+    draw = cp.make_draw(1, 3, cp.base_files(ROOT))  # 2 short passes: a quick plan
     task = {
         "name": draw.name,
         "files": cp.draw_files(draw, (ROOT / "config/stack.yaml").read_text()),
