@@ -42,6 +42,7 @@ import subprocess
 import sys
 import tarfile
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -397,6 +398,7 @@ def _run_cmd(cmd: list[str], cwd: Path, log: Path, timeout_s: float, grace_s: fl
         proc = subprocess.Popen(
             cmd, cwd=cwd, stdout=f, stderr=subprocess.STDOUT, start_new_session=True
         )
+        _RUNNING.add(proc)
         try:
             return proc.wait(timeout=timeout_s), False
         except subprocess.TimeoutExpired:
@@ -417,6 +419,21 @@ def _run_cmd(cmd: list[str], cwd: Path, log: Path, timeout_s: float, grace_s: fl
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(proc.pid, signal.SIGKILL)
             raise
+        finally:
+            _RUNNING.discard(proc)
+
+
+# the runs under way in this process (their own sessions: Ctrl-C does not reach them)
+_RUNNING: set[subprocess.Popen] = set()
+_STOP = threading.Event()  # set when interrupted: no draw starts another step
+
+
+def interrupt_running() -> None:
+    """SIGINT to every run under way (``flightstack sitl`` stops its two processes cleanly)."""
+    _STOP.set()
+    for proc in list(_RUNNING):
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGINT)
 
 
 def _refusal(log: Path) -> str:
@@ -481,6 +498,8 @@ def run_draw(task: dict, folder: Path, repo: Path = REPO) -> dict:
             if late
             else f"planner exit {rc}: {_refusal(folder / 'plan.log')}"
         )
+    elif _STOP.is_set():
+        res["reason"] = "interrupted"
     elif rc == 1:
         res.update(status="refused", reason=_refusal(folder / "plan.log"))
     else:
@@ -551,9 +570,15 @@ def run_locally(tasks: list[dict], out: Path, jobs: int, log=print) -> tuple[lis
     results = []
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         futs = {pool.submit(run_draw, t, out / t["name"]): t for t in tasks}
-        for f in as_completed(futs):
-            results.append(f.result())
-            log(_progress(results[-1], len(results), len(tasks)))
+        try:
+            for f in as_completed(futs):
+                results.append(f.result())
+                log(_progress(results[-1], len(results), len(tasks)))
+        except KeyboardInterrupt:
+            for f in futs:
+                f.cancel()
+            interrupt_running()
+            raise
     return results, jobs
 
 
@@ -569,7 +594,7 @@ def run_on_cluster(tasks: list[dict], out: Path, address: str, log=print):
     with Client(address) as client:
         workers = len(client.scheduler_info()["workers"])
         log(f"campaign: {workers} worker(s) at {address}")
-        futs = client.map(run_draw_packed, tasks, pure=False, key=[t["name"] for t in tasks])
+        futs = client.map(run_draw_packed, tasks, pure=False)
         results = []
         for fut in dask_completed(futs):
             res, data, host = fut.result()

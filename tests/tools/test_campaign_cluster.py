@@ -21,7 +21,15 @@ pytestmark = pytest.mark.slow
 distributed = pytest.importorskip("distributed", reason="the [cluster] extra is not installed")
 
 ROOT = Path(__file__).resolve().parents[2]
-WALL_CLOCK_KEYS = {"wall_time_s", "rtf", "stack_cpu_per_sim_s", "overruns", "gc_runs", "gc_max_us"}
+WALL_CLOCK_KEYS = {
+    "wall_time_s",
+    "rtf",
+    "stack_cpu_per_sim_s",
+    "overruns",
+    "gc_runs",
+    "gc_max_us",
+    "realtime",
+}
 
 
 def _knots(plan: Path) -> list[str]:
