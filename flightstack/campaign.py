@@ -610,7 +610,7 @@ def _progress(res: dict, k: int, n: int) -> str:
     m = res.get("metrics") or {}
     what = res["status"]
     if m:
-        what += f" ({m.get('outcome')}, contact {m.get('contact_ratio')})"
+        what += f" ({m.get('outcome')}, contact {_f(m.get('contact_ratio'), '{:.4f}')})"
     if res.get("reason"):
         what += f": {res['reason'][:200]}"
     return f"campaign: [{k}/{n}] {res['name']}: {what} in {res['wall_s']:.0f} s"
