@@ -243,7 +243,9 @@ def slerp(q0: np.ndarray, q1: np.ndarray, u: float) -> np.ndarray:
 
 
 def _ro(a: np.ndarray) -> np.ndarray:
-    a = np.array(a)
+    """A read-only C-contiguous copy (the compiled sampler is built for C arrays: a column
+    slice of a file read into an array is strided, and its copy kept that order)."""
+    a = np.array(a, order="C")
     a.flags.writeable = False
     return a
 
