@@ -121,21 +121,15 @@ def test_estimator_unhealthy_aborts_and_lands(tmp_path):
     assert_safe_landing(f, "estimator unhealthy", t)
 
 
-@pytest.mark.parametrize(
-    ("kind", "magnitude", "reason"),
-    [
-        ("stuck", 0.0, "imu fault"),  # frozen values: judged in 20 samples
-        ("delayed", 0.2, "tk3 link lost"),  # every frame 0.2 s late: first a 0.2 s hole
-    ],
-)
-def test_an_imu_fault_in_contact_lands_on_the_mocap(tmp_path, kind, magnitude, reason):
-    # The UKF is driven by the IMU: the estimator judges it (estimation/imu_fault.py) and the
-    # state comes from the IMU-free estimate for the retreat and the landing.
-    f = fly(tmp_path, faults=[dict(fault("imu", kind=kind), magnitude=magnitude)])
-    t = f.event_time(f"failsafe: {reason}")
+def test_a_stuck_imu_in_contact_lands_on_the_mocap(tmp_path):
+    # The UKF is driven by the IMU: the estimator judges it (estimation/imu_fault.py: frozen
+    # values, 20 samples) and the state comes from the IMU-free estimate for the retreat and
+    # the landing. (The IMU off, noisy and delayed, in every phase: tools/fault_matrix.)
+    f = fly(tmp_path, faults=[fault("imu", kind="stuck")])
+    t = f.event_time("failsafe: imu fault")
     assert phase_at(f, t - 0.01) == "scan"
-    assert t - T_FAULT_S <= 1.0
-    assert_safe_landing(f, reason, t)
+    assert t - T_FAULT_S <= 0.1
+    assert_safe_landing(f, "imu fault", t)
 
 
 def test_tk3_link_lost_aborts_and_lands(tmp_path):
