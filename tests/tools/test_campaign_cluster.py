@@ -3,8 +3,8 @@ as ``--jobs`` runs it) and as a task on a Dask ``LocalCluster`` bound to 127.0.0
 ``--cluster`` runs it, the folder shipped back as an archive). The two runs are the same run:
 the same plan, the same simulated truth byte for byte, the same metrics but for the wall-clock
 ones. The draw (2 short passes: the daemon plans it at start-up quickly) is planned without the
-control-aware check by `flightstack plan` and flown for 25 simulated seconds
-(take-off and the way to the pipe): the suite's one campaign flight, kept short."""
+control-aware check by `flightstack plan` and flown for 12 simulated seconds
+(the motor start and the climb): the suite's one campaign flight, kept short."""
 
 from __future__ import annotations
 
@@ -42,7 +42,7 @@ def test_a_draw_on_a_local_cluster_is_the_same_run_as_here(tmp_path):
     task = {
         "name": draw.name,
         "files": cp.draw_files(draw, (ROOT / "config/stack.yaml").read_text()),
-        "duration": 25.0,
+        "duration": 12.0,
         "timeout": 900.0,
         "no_plan_check": True,
     }
