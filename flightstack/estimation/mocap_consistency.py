@@ -35,6 +35,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from ..model.robot_model import RobotModel
+from .end_effector import _ArmKinematics
 
 
 @dataclass(frozen=True)
@@ -85,33 +86,15 @@ class StepTest:
 
 
 class _TipPosition:
-    """``p_R_E(q_arm)`` of :func:`~flightstack.model.arm.ee_pose_R` in plain floats (a 4x4
-    numpy chain costs more than the arithmetic at this size; tested equal to it)."""
+    """``p_R_E(q_motor)`` of :func:`~flightstack.model.arm.ee_pose_R`, through the
+    estimator's plain-float arm kinematics (tested equal to the model)."""
 
     def __init__(self, model: RobotModel):
-        T = model.T_R_B
-        self.R_R_B = tuple(tuple(r) for r in T[:3, :3].tolist())
-        self.p_R_B = tuple(T[:3, 3].tolist())
-        self.dh = [tuple(row) for row in model.dh.tolist()]  # a, alpha, d, theta offset
-        self.J_AM = tuple(tuple(r) for r in model.J_AM.tolist())
-        self.tool_m = float(model.tool_length_m)
+        self._kin = _ArmKinematics(model)
 
     def __call__(self, q_motor) -> tuple[float, float, float]:
-        (a00, a01), (a10, a11) = self.J_AM
-        m0, m1 = q_motor
-        q = (a00 * m0 + a01 * m1, a10 * m0 + a11 * m1)
-        R, p = self.R_R_B, self.p_R_B
-        for i in range(2):
-            a, alpha, d, off = self.dh[i]
-            th = q[i] + off
-            ct, st, ca, sa = math.cos(th), math.sin(th), math.cos(alpha), math.sin(alpha)
-            A = ((ct, -st * ca, st * sa), (st, ct * ca, -ct * sa), (0.0, sa, ca))
-            p = tuple(R[r][0] * a * ct + R[r][1] * a * st + R[r][2] * d + p[r] for r in range(3))
-            R = tuple(
-                tuple(sum(R[r][k] * A[k][c] for k in range(3)) for c in range(3)) for r in range(3)
-            )
-        x = self.tool_m  # E's origin: the tool's length along x_J2 (model.arm.arm_transforms)
-        return tuple(R[r][0] * x + p[r] for r in range(3))
+        kin = self._kin
+        return kin.tip(kin.joints(q_motor), (0.0, 0.0))[0]
 
 
 class EeMocapJudge:
