@@ -45,6 +45,7 @@ import numpy as np
 
 from ..config.estimation import EndEffectorConfig
 from ..model import arm
+from ..model.quat_floats import compose, cross, qexp, qlog, qmul
 from ..model.robot_model import RobotModel
 from .health import Flag
 from .quat_batch import quat_to_rot_rows, rot_rows_to_quat
@@ -90,7 +91,7 @@ class _ArmKinematics:
             a, alpha, d, off = self.dh[i]
             th = q_arm[i] + off
             ct, st, ca, sa = math.cos(th), math.sin(th), math.cos(alpha), math.sin(alpha)
-            R, p = _compose(
+            R, p = compose(
                 R,
                 p,
                 ((ct, -st * ca, st * sa), (st, ct * ca, -ct * sa), (0.0, sa, ca)),
@@ -98,13 +99,13 @@ class _ArmKinematics:
             )
             if i == 0:
                 z1, o1 = (R[0][2], R[1][2], R[2][2]), p
-        R, p = _compose(R, p, self.R_J2_E, (self.tool_m, 0.0, 0.0))
+        R, p = compose(R, p, self.R_J2_E, (self.tool_m, 0.0, 0.0))
         # geometric Jacobian: joint i turns about z of the frame before it
         w0, w1 = v_arm
         ex, ey, ez = p
         u0, u1 = (
-            _cross(z0, (ex - o0[0], ey - o0[1], ez - o0[2])),
-            _cross(z1, (ex - o1[0], ey - o1[1], ez - o1[2])),
+            cross(z0, (ex - o0[0], ey - o0[1], ez - o0[2])),
+            cross(z1, (ex - o1[0], ey - o1[1], ez - o1[2])),
         )
         twist = (
             u0[0] * w0 + u1[0] * w1,
@@ -188,7 +189,7 @@ class EndEffectorEstimator:
         (px, py, pz), q_RE, twist = r.tip[i]
         tvx, tvy, tvz, twx, twy, twz = twist
         p = (tvx * h + px, tvy * h + py, tvz * h + pz)
-        return p, _qmul(_qexp(twx * h, twy * h, twz * h), q_RE), twist
+        return p, qmul(qexp(twx * h, twy * h, twz * h), q_RE), twist
 
     # ---- correction ------------------------------------------------------------------------
 
@@ -222,9 +223,9 @@ class EndEffectorEstimator:
             r01 * ex + r11 * ey + r21 * ez - py,
             r02 * ex + r12 * ey + r22 * ez - pz,
         )
-        qw, qx, qy, qz = _qmul(q_WR, q_R_E)  # the nominal q_W_E
+        qw, qx, qy, qz = qmul(q_WR, q_R_E)  # the nominal q_W_E
         n = math.sqrt(sum(c * c for c in q_meas))
-        y_phi = _qlog(_qmul((qw, -qx, -qy, -qz), [c / n for c in q_meas]))
+        y_phi = qlog(qmul((qw, -qx, -qy, -qz), [c / n for c in q_meas]))
         lever2 = px * px + py * py + pz * pz
         r_d = cfg.position_std_m**2 + pos_var_m2 + lever2 * att_var_rad2
         r_phi = cfg.attitude_std_rad**2 + att_var_rad2
@@ -233,7 +234,7 @@ class EndEffectorEstimator:
         if not self.initialised:
             self.d_R, self.s_d = list(y_d), [r_d] * 3
             self.phi_E, self.s_phi = list(y_phi), [r_phi] * 3
-            self._phi_q = _qexp(*y_phi)
+            self._phi_q = qexp(*y_phi)
             self.d_rate_R = [0.0, 0.0, 0.0]
             self.initialised = True
             return self._accept(t_capture_s)
@@ -257,7 +258,7 @@ class EndEffectorEstimator:
         k = [s / (s + r_phi) for s in s_phi]
         self.phi_E = [ph + ki * (y - ph) for ph, ki, y in zip(self.phi_E, k, y_phi, strict=True)]
         self.s_phi = [(1.0 - ki) * s for ki, s in zip(k, s_phi, strict=True)]
-        self._phi_q = _qexp(*self.phi_E)
+        self._phi_q = qexp(*self.phi_E)
         return self._accept(t_capture_s)
 
     def _accept(self, t_capture_s: float) -> int:
@@ -303,7 +304,7 @@ class EndEffectorEstimator:
             X[1] + r10 * rx + r11 * ry + r12 * rz,
             X[2] + r20 * rx + r21 * ry + r22 * rz,
         )
-        q = _qmul(_qmul(q_WR, _qmul(_qexp(twx * h, twy * h, twz * h), q_RE)), self._phi_q)
+        q = qmul(qmul(q_WR, qmul(qexp(twx * h, twy * h, twz * h), q_RE)), self._phi_q)
         n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
         if q[0] < 0.0:
             n = -n
@@ -346,60 +347,3 @@ _EE_NOT_INITIALISED = int(Flag.EE_NOT_INITIALISED)
 _EE_STALE = int(Flag.EE_STALE)
 _EE_REJECTED = int(Flag.EE_REJECTED)
 _ARM_STALE = int(Flag.ARM_STALE)
-
-
-# ---- one quaternion / rotation in plain floats (tuples), for the 1 kHz output -------------
-
-
-def _qmul(p, q) -> tuple[float, float, float, float]:
-    pw, px, py, pz = p
-    qw, qx, qy, qz = q
-    return (
-        pw * qw - px * qx - py * qy - pz * qz,
-        pw * qx + px * qw + py * qz - pz * qy,
-        pw * qy - px * qz + py * qw + pz * qx,
-        pw * qz + px * qy - py * qx + pz * qw,
-    )
-
-
-def _qlog(q) -> tuple[float, float, float]:
-    """As :func:`.quat_batch.log_into`."""
-    w, x, y, z = q
-    if w < 0.0:
-        w, x, y, z = -w, -x, -y, -z
-    n = math.sqrt(x * x + y * y + z * z)
-    k = 2.0 * math.atan2(n, w) / n if n > 1e-12 else 2.0 / max(w, 1e-300)
-    return (k * x, k * y, k * z)
-
-
-def _compose(R1, p1, R2, p2):
-    """``(R1 R2, R1 p2 + p1)``: two rigid transforms chained, rotations as rows."""
-    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = R1
-    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = R2
-    x, y, z = p2
-    return (
-        (
-            (a00 * b00 + a01 * b10 + a02 * b20, a00 * b01 + a01 * b11 + a02 * b21,
-             a00 * b02 + a01 * b12 + a02 * b22),
-            (a10 * b00 + a11 * b10 + a12 * b20, a10 * b01 + a11 * b11 + a12 * b21,
-             a10 * b02 + a11 * b12 + a12 * b22),
-            (a20 * b00 + a21 * b10 + a22 * b20, a20 * b01 + a21 * b11 + a22 * b21,
-             a20 * b02 + a21 * b12 + a22 * b22),
-        ),
-        (
-            a00 * x + a01 * y + a02 * z + p1[0],
-            a10 * x + a11 * y + a12 * z + p1[1],
-            a20 * x + a21 * y + a22 * z + p1[2],
-        ),
-    )  # fmt: skip
-
-
-def _cross(a, b) -> tuple[float, float, float]:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _qexp(x: float, y: float, z: float) -> tuple[float, float, float, float]:
-    """As :func:`.quat_batch.exp_small_into`."""
-    th = math.sqrt(x * x + y * y + z * z)
-    s = math.sin(0.5 * th) / th if th > 1e-9 else 0.5 - th * th / 48.0
-    return (math.cos(0.5 * th), s * x, s * y, s * z)

@@ -12,7 +12,8 @@ acceleration (white acceleration noise and a random-walk disturbance); the same 
 attitude error (a body rotation vector), the angular velocity and the unmodelled angular
 acceleration. The three axes of a group share one covariance (same model, same noise), so an
 update is a few scalar operations per axis. The attitude is kept as a quaternion; each
-pose's rotation error is applied multiplicatively.
+pose's rotation error is applied multiplicatively. All of it is plain floats: it runs inside
+the 1 kHz ukf task, where numpy's per-call cost on 3-vectors was 200 us per pose.
 
 The wrench reaches the vehicle through the propellers' speed lag (``motor_time_constant_s``
 of the robot file), modelled as a first-order lag on the commanded wrench.
@@ -31,55 +32,75 @@ from __future__ import annotations
 import math
 from collections import deque
 
-import numpy as np
-
 from ..config.estimation import MocapConfig, MocapOnlyConfig
-from ..model.so3 import quat_conj, quat_exp, quat_log, quat_mul, quat_to_rot
+from ..model.quat_floats import cross, mat_vec, qconj, qexp, qlog, qmul, qnormalize, qrot
 
-_G_W = np.array([0.0, 0.0, -9.81])
+_G_Z = -9.81  # gravity along W z
 _FIT_REJECTS = 3  # poses gated in a row before the estimate is no longer flown
-
-
-def _transition(dt: float) -> np.ndarray:
-    return np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-
-
-def _process_noise(dt: float, white: float, walk: float) -> np.ndarray:
-    """Discrete noise of [x, v, d] for a white acceleration of density ``white`` on v and a
-    random walk of density ``walk`` on d, over ``dt``."""
-    d2, d3, d4, d5 = dt * dt, dt**3, dt**4, dt**5
-    a = white * white * np.array([[d3 / 3, d2 / 2, 0.0], [d2 / 2, dt, 0.0], [0.0, 0.0, 0.0]])
-    b = (
-        walk
-        * walk
-        * np.array([[d5 / 20, d4 / 8, d3 / 6], [d4 / 8, d3 / 3, d2 / 2], [d3 / 6, d2 / 2, dt]])
-    )
-    return a + b
+_ZERO3 = (0.0, 0.0, 0.0)
 
 
 class _AxisFilter:
-    """The shared 3x3 covariance of one group's axes and its gain for one measurement."""
+    """The shared covariance of one group's axes (states x, v, d; symmetric, six floats) and
+    its gain for a measurement of x."""
 
     def __init__(self, p0: tuple[float, float, float], white: float, walk: float, std: float):
-        self.P0 = np.diag(np.square(p0))
-        self.P = self.P0.copy()
-        self.white, self.walk, self.var = white, walk, std * std
+        self.P0 = (p0[0] ** 2, 0.0, 0.0, p0[1] ** 2, 0.0, p0[2] ** 2)
+        self.P = self.P0
+        self.white2, self.walk2, self.var = white * white, walk * walk, std * std
 
     def reset(self) -> None:
-        self.P = self.P0.copy()
+        self.P = self.P0
 
     def predict(self, dt: float) -> None:
-        F = _transition(dt)
-        self.P = F @ self.P @ F.T + _process_noise(dt, self.white, self.walk)
+        """``F P F' + Q`` for ``F = [[1, dt, dt^2/2], [0, 1, dt], [0, 0, 1]]`` and the
+        discrete noise of a white acceleration (density ``white``) on v and a random walk
+        (density ``walk``) on d."""
+        p00, p01, p02, p11, p12, p22 = self.P
+        h = 0.5 * dt * dt
+        a00, a01, a02 = p00 + dt * p01 + h * p02, p01 + dt * p11 + h * p12, p02 + dt * p12 + h * p22
+        a11, a12 = p11 + dt * p12, p12 + dt * p22
+        d2, d3 = dt * dt, dt**3
+        d4, d5 = d2 * d2, d3 * d2
+        w, r = self.white2, self.walk2
+        self.P = (
+            a00 + dt * a01 + h * a02 + w * d3 / 3.0 + r * d5 / 20.0,
+            a01 + dt * a02 + w * d2 / 2.0 + r * d4 / 8.0,
+            a02 + r * d3 / 6.0,
+            a11 + dt * a12 + w * dt + r * d3 / 3.0,
+            a12 + r * d2 / 2.0,
+            p22 + r * dt,
+        )
 
-    def gain(self) -> tuple[np.ndarray, float]:
+    def gain(self) -> tuple[tuple[float, float, float], float]:
         """The gain for a measurement of the first state, and the innovation variance."""
-        S = float(self.P[0, 0]) + self.var
-        return self.P[:, 0] / S, S
+        p00, p01, p02 = self.P[0], self.P[1], self.P[2]
+        S = p00 + self.var
+        return (p00 / S, p01 / S, p02 / S), S
 
-    def correct(self, K: np.ndarray) -> None:
-        self.P = self.P - np.outer(K, self.P[0, :])
-        self.P = 0.5 * (self.P + self.P.T)
+    def correct(self, S: float) -> None:
+        """``P - K P[0, :]`` with ``K = P[:, 0] / S`` (symmetric as written)."""
+        p00, p01, p02, p11, p12, p22 = self.P
+        self.P = (
+            p00 - p00 * p00 / S,
+            p01 - p00 * p01 / S,
+            p02 - p00 * p02 / S,
+            p11 - p01 * p01 / S,
+            p12 - p01 * p02 / S,
+            p22 - p02 * p02 / S,
+        )
+
+
+def _add(a, b, k: float = 1.0) -> tuple[float, float, float]:
+    return (a[0] + k * b[0], a[1] + k * b[1], a[2] + k * b[2])
+
+
+def _toward(a, b, k: float) -> tuple[float, float, float]:
+    return (a[0] + k * (b[0] - a[0]), a[1] + k * (b[1] - a[1]), a[2] + k * (b[2] - a[2]))
+
+
+def _finite(xs) -> bool:
+    return all(map(math.isfinite, xs))
 
 
 class MocapOnlyEstimator:
@@ -87,7 +108,7 @@ class MocapOnlyEstimator:
     inertia: the elastic arm (its mode near 3 Hz) hardly follows the attitude loop's motion
     (7 Hz when it oscillates), and the arm-included inertia, 2.7 times the airframe's in
     pitch, made the prediction lag and the vehicle tumble in SITL. The MoCap body's origin in
-    R is ``mocap.offset_R_m`` (as the UKF's)."""
+    R is ``mocap.offset_R_m`` (as the UKF's). Vectors are float tuples (``at`` returns them)."""
 
     def __init__(
         self,
@@ -97,12 +118,15 @@ class MocapOnlyEstimator:
         J_R,
         motor_time_constant_s: float,
     ):
+        import numpy as np  # (set-up only: the inverse of J)
+
         self.cfg = cfg
         self.tau_motor = float(motor_time_constant_s)
         self.mass = float(mass_kg)
-        self.J = np.asarray(J_R, dtype=float)
-        self.J_inv = np.linalg.inv(self.J)
-        self.offset = np.asarray(mocap.offset_R_m, dtype=float)
+        J = np.asarray(J_R, dtype=float)
+        self.J = tuple(tuple(r) for r in J.tolist())
+        self.J_inv = tuple(tuple(r) for r in np.linalg.inv(J).tolist())
+        self.offset = tuple(float(c) for c in mocap.offset_R_m)
         self.pos = _AxisFilter(
             (mocap.position_std_m, 1.0, 2.0),
             cfg.acc_noise_m_s2_sqrt_hz,
@@ -115,8 +139,8 @@ class MocapOnlyEstimator:
             cfg.ang_acc_disturbance_walk_rad_s3_sqrt_hz,
             mocap.attitude_std_rad,
         )
-        self.f_R = np.zeros(3)  # the wrench acting now: the commanded one through the motor lag
-        self.tau_R = np.zeros(3)
+        self.f_R = self.tau_R = _ZERO3  # the wrench acting now: the command through the lag
+        self._f_cmd = self._tau_cmd = _ZERO3
         self.t_wrench_s = math.nan
         self._wrench_known = False
         self._nis: deque[float] = deque(maxlen=cfg.window)
@@ -125,9 +149,9 @@ class MocapOnlyEstimator:
     def reset(self) -> None:
         self.initialised = False
         self.t_s = -math.inf  # capture time of the last fused pose
-        self.p, self.v, self.d = np.zeros(3), np.zeros(3), np.zeros(3)
-        self.q = np.array([1.0, 0.0, 0.0, 0.0])
-        self.w, self.dw = np.zeros(3), np.zeros(3)
+        self.p = self.v = self.d = _ZERO3
+        self.q = (1.0, 0.0, 0.0, 0.0)
+        self.w = self.dw = _ZERO3
         self.fused = 0
         self.rejected_in_row = 0
         self.gated = 0
@@ -141,27 +165,27 @@ class MocapOnlyEstimator:
         """The body wrench the allocation achieved at ``t_s``: the propellers follow it with
         their time constant (a first-order lag; 40 ms is 62 degrees at 7 Hz, the attitude
         loop's band: without it the prediction leads the vehicle and the loop oscillates)."""
-        f, tau = np.asarray(f_R, dtype=float), np.asarray(tau_R, dtype=float)
+        f, tau = tuple(map(float, f_R)), tuple(map(float, tau_R))
         if not self._wrench_known:
             self.f_R, self.tau_R = f, tau
             self._wrench_known = True
         elif t_s > self.t_wrench_s:
             k = 1.0 - math.exp(-(t_s - self.t_wrench_s) / self.tau_motor)
-            self.f_R = self.f_R + k * (self._f_cmd - self.f_R)
-            self.tau_R = self.tau_R + k * (self._tau_cmd - self.tau_R)
+            self.f_R = _toward(self.f_R, self._f_cmd, k)
+            self.tau_R = _toward(self.tau_R, self._tau_cmd, k)
         self._f_cmd, self._tau_cmd = f, tau
         self.t_wrench_s = t_s
 
     def pose(self, t_s: float, p_W_M, q_W_M) -> bool:
         """Fuse a tracked vehicle pose captured at ``t_s``; False if it was gated out (or out
         of order, or not finite)."""
-        p_m, q_m = np.asarray(p_W_M, dtype=float), np.asarray(q_W_M, dtype=float)
-        qn = float(np.linalg.norm(q_m))
-        if not (math.isfinite(t_s) and np.all(np.isfinite(p_m)) and math.isfinite(qn)):
+        p_m, q_m = tuple(map(float, p_W_M)), tuple(map(float, q_W_M))
+        if not (math.isfinite(t_s) and _finite(p_m) and _finite(q_m)):
             return False
+        qn = math.sqrt(sum(c * c for c in q_m))
         if qn < 0.5 or t_s <= self.t_s:
             return False
-        q_m = q_m / qn
+        q_m = (q_m[0] / qn, q_m[1] / qn, q_m[2] / qn, q_m[3] / qn)
         dt = t_s - self.t_s
         if not self.initialised or dt > self.cfg.restart_gap_s:
             self._start(t_s, p_m, q_m)
@@ -169,12 +193,12 @@ class MocapOnlyEstimator:
         self._propagate(dt)
         self.pos.predict(dt)
         self.att.predict(dt)
-        R = quat_to_rot(self.q)
-        y_p = p_m - R @ self.offset - self.p
-        y_a = quat_log(quat_mul(quat_conj(self.q), q_m))
+        o = qrot(self.q, self.offset)
+        y_p = (p_m[0] - o[0] - self.p[0], p_m[1] - o[1] - self.p[1], p_m[2] - o[2] - self.p[2])
+        y_a = qlog(qmul(qconj(self.q), q_m))
         K_p, S_p = self.pos.gain()
         K_a, S_a = self.att.gain()
-        nis = float(y_p @ y_p) / S_p + float(y_a @ y_a) / S_a
+        nis = sum(c * c for c in y_p) / S_p + sum(c * c for c in y_a) / S_a
         if nis > self.cfg.gate_chi2:
             self.gated += 1
             self.rejected_in_row += 1
@@ -185,58 +209,69 @@ class MocapOnlyEstimator:
             return False
         self.rejected_in_row = 0
         self._nis.append(nis)
-        self.p = self.p + K_p[0] * y_p
-        self.v = self.v + K_p[1] * y_p
-        self.d = self.d + K_p[2] * y_p
-        self.q = quat_mul(self.q, quat_exp(K_a[0] * y_a))
-        self.q = self.q / np.linalg.norm(self.q)
-        self.w = self.w + K_a[1] * y_a
-        self.dw = self.dw + K_a[2] * y_a
-        self.pos.correct(K_p)
-        self.att.correct(K_a)
+        self.p = _add(self.p, y_p, K_p[0])
+        self.v = _add(self.v, y_p, K_p[1])
+        self.d = _add(self.d, y_p, K_p[2])
+        k0 = K_a[0]
+        self.q = qnormalize(qmul(self.q, qexp(k0 * y_a[0], k0 * y_a[1], k0 * y_a[2])))
+        self.w = _add(self.w, y_a, K_a[1])
+        self.dw = _add(self.dw, y_a, K_a[2])
+        self.pos.correct(S_p)
+        self.att.correct(S_a)
         self.t_s = t_s
         self.fused += 1
         return True
 
-    def _start(self, t_s: float, p_m: np.ndarray, q_m: np.ndarray) -> None:
+    def _start(self, t_s: float, p_m, q_m) -> None:
         fused = self.fused
         self.reset()
         self.fused = fused
         self.initialised = True
         self.t_s = t_s
         self.q = q_m
-        self.p = p_m - quat_to_rot(q_m) @ self.offset
+        self.p = _add(p_m, qrot(q_m, self.offset), -1.0)
         self._converged_after = self.fused + self.cfg.window
 
     # ---- outputs ------------------------------------------------------------------------------
 
-    def _accelerations(self, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        a_W = R @ self.f_R / self.mass + _G_W + self.d if self._wrench_known else self.d.copy()
+    def _accelerations(self):
+        """(a_W with gravity, angular acceleration in R): the model's and the disturbance."""
+        if not self._wrench_known:
+            return self.d, self.dw
+        f = qrot(self.q, self.f_R)
+        m, d = self.mass, self.d
+        a_W = (f[0] / m + d[0], f[1] / m + d[1], f[2] / m + _G_Z + d[2])
         w = self.w
-        alpha = self.J_inv @ (self.tau_R - np.cross(w, self.J @ w)) if self._wrench_known else 0.0
-        return a_W, alpha + self.dw
+        gyro = cross(w, mat_vec(self.J, w))
+        t = self.tau_R
+        alpha = mat_vec(self.J_inv, (t[0] - gyro[0], t[1] - gyro[1], t[2] - gyro[2]))
+        return a_W, _add(alpha, self.dw)
+
+    def _extrapolated(self, dt: float):
+        a, al = self._accelerations()
+        h = 0.5 * dt * dt
+        p = (
+            self.p[0] + self.v[0] * dt + h * a[0],
+            self.p[1] + self.v[1] * dt + h * a[1],
+            self.p[2] + self.v[2] * dt + h * a[2],
+        )
+        w = self.w
+        r = (w[0] * dt + h * al[0], w[1] * dt + h * al[1], w[2] * dt + h * al[2])
+        q = qnormalize(qmul(self.q, qexp(*r)))
+        return p, _add(self.v, a, dt), q, _add(w, al, dt), a
 
     def _propagate(self, dt: float) -> None:
-        a_W, alpha = self._accelerations(quat_to_rot(self.q))
-        self.p = self.p + self.v * dt + 0.5 * a_W * dt * dt
-        self.v = self.v + a_W * dt
-        self.q = quat_mul(self.q, quat_exp(self.w * dt + 0.5 * alpha * dt * dt))
-        self.q = self.q / np.linalg.norm(self.q)
-        self.w = self.w + alpha * dt
+        self.p, self.v, self.q, self.w, _ = self._extrapolated(dt)
 
     def at(self, t_s: float):
         """(p_W, v_W, q_W_R, omega_R, a_W without gravity) extrapolated to ``t_s``."""
         dt = min(max(t_s - self.t_s, 0.0), self.cfg.horizon_s)
-        R = quat_to_rot(self.q)
-        a_W, alpha = self._accelerations(R)
-        p = self.p + self.v * dt + 0.5 * a_W * dt * dt
-        v = self.v + a_W * dt
-        q = quat_mul(self.q, quat_exp(self.w * dt + 0.5 * alpha * dt * dt))
-        return p, v, q / np.linalg.norm(q), self.w + alpha * dt, a_W - _G_W
+        p, v, q, w, a = self._extrapolated(dt)
+        return p, v, q, w, (a[0], a[1], a[2] - _G_Z)
 
     def variances(self) -> tuple[float, float, float]:
         """1-sigma squared of position, velocity and attitude (per axis)."""
-        return float(self.pos.P[0, 0]), float(self.pos.P[1, 1]), float(self.att.P[0, 0])
+        return self.pos.P[0], self.pos.P[3], self.att.P[0]
 
     def converged(self) -> bool:
         return self.initialised and self.fused >= self._converged_after

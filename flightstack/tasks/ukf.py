@@ -220,7 +220,7 @@ class UkfTask(Task):
         if var_p > vp or var_v > vv or var_a > va:
             flags |= int(health.Flag.COVARIANCE_HIGH)
         cov = np.array([var_p] * 3 + [var_v] * 3 + [var_a] * 3 + [0.0] * 6)
-        pl, vl, ql, wl = p.tolist(), vel.tolist(), q.tolist(), omega.tolist()
+        pl, vl, ql, wl = list(p), list(vel), list(q), list(omega)
         self.pub_state.publish(
             State(
                 t_s,
@@ -229,7 +229,7 @@ class UkfTask(Task):
                 v_W_R=vl,
                 q_W_R=ql,
                 omega_R=wl,
-                a_W_R=a_W.tolist(),
+                a_W_R=a_W,
                 gyro_bias_R=(0.0, 0.0, 0.0),
                 acc_bias_R=(0.0, 0.0, 0.0),
                 cov_diag=cov,
@@ -238,7 +238,7 @@ class UkfTask(Task):
             )
         )
         self._published_once = True
-        est = self.ee.estimate_floats(t_s, pl + vl + ql + [0.0] * 6, tuple(wl))
+        est = self.ee.estimate_floats(t_s, pl + vl + ql + [0.0] * 6, omega)
         if est is not None:
             pe, qe, v_W_E, d_W, age = est
             self.pub_ee.publish(

@@ -191,9 +191,12 @@ def task_ticks(cfg, latency_s: float, seconds: float) -> tuple[np.ndarray, float
     p_tip = model.T_R_B[:3, 3] - np.array([0.0, 0.0, 0.67])
     cpu, n = 0.0, round(seconds * 1000)
     wall = np.empty(n - 500)
+    # a real IMU's noise: bit-identical samples are judged a stuck IMU (the stack then flies
+    # the IMU-free estimate, another path than the one measured here)
+    noise = np.random.default_rng(0).normal(0.0, 1e-3, (n, 6))
     for k in range(n):
         t = k * 1e-3
-        p_imu.publish(Imu(t, t, seq=k, gyro_R=np.zeros(3), acc_R=-G_W))
+        p_imu.publish(Imu(t, t, seq=k, gyro_R=noise[k, :3], acc_R=-G_W + noise[k, 3:]))
         if k % 5 == 0:
             p_arm.publish(ArmState(t, t, ok=True))
         if k >= lag and (k - lag) % 10 == 0:
