@@ -149,23 +149,31 @@ def vehicle_clearance(
     pose has (default: M = N, one each): candidates that share a rotation share the rotated
     spheres. A group whose bounding sphere is at least ``exact_below_m`` from the pipe is not
     refined: the clearance is then exact below ``exact_below_m`` and a lower bound above it
-    (the index then points at the group's first sphere).
+    (the index then points at the group's first sphere). A group's spheres are rotated only
+    for the poses that refine it (a plan's validation: 14k poses, most far from the pipe).
     """
     p = np.asarray(p_W_R, dtype=float).reshape(-1, 3)
     R = np.asarray(R_W_R, dtype=float).reshape(-1, 3, 3)
-    ri = np.arange(p.shape[0]) if r_index is None else np.asarray(r_index).reshape(-1)
+    ri = None if r_index is None else np.asarray(r_index).reshape(-1)
     h, rad_p = 0.5 * pipe.length_m, pipe.radius_m
-    # Sphere offsets rotated into P once per rotation: (M, K, 3) = R_P_W R c_k.
-    RP = np.einsum("ij,mjk->mik", pipe.R_W_P.T, R)
-    M = RP.shape[0]
-    off = (RP.reshape(M * 3, 3) @ spheres.centres_R.T).reshape(M, 3, -1).swapaxes(1, 2)
-    bnd = (RP.reshape(M * 3, 3) @ spheres.bound_centres_R.T).reshape(M, 3, -1).swapaxes(1, 2)
+    RP = np.einsum("ij,mjk->mik", pipe.R_W_P.T, R)  # R_P_W R, once per rotation
+
+    def in_p(centres_R: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
+        """Sphere centres (n, K, 3) in P of the poses ``rows`` (None: every pose)."""
+        base = pP if rows is None else pP[rows]
+        if ri is None:
+            Rr = RP if rows is None else RP[rows]
+            return (Rr @ centres_R.T).swapaxes(1, 2) + base[:, None, :]
+        off = (RP @ centres_R.T).swapaxes(1, 2)  # per rotation, then per pose
+        return off[ri if rows is None else ri[rows]] + base[:, None, :]
+
     pP = (p - pipe.center_W_m) @ pipe.R_W_P
     always = np.flatnonzero(spheres.group < 0)
     n_groups = len(spheres.bound_radii_m)
-    d_a = signed_distance_local(pP[:, None, :] + off[ri][:, always], rad_p, h)
+    d_a = signed_distance_local(in_p(spheres.centres_R[always], None), rad_p, h)
     d_a -= spheres.radii_m[always]
-    d_b = signed_distance_local(pP[:, None, :] + bnd[ri], rad_p, h) - spheres.bound_radii_m
+    d_b = signed_distance_local(in_p(spheres.bound_centres_R, None), rad_p, h)
+    d_b -= spheres.bound_radii_m
     d = np.concatenate([d_a, d_b], axis=1)
     first = [int(np.flatnonzero(spheres.group == g)[0]) for g in range(n_groups)]
     ids = np.tile(np.concatenate([always, first]), (d.shape[0], 1))
@@ -175,14 +183,15 @@ def vehicle_clearance(
         if near.size == 0:
             continue
         members = np.flatnonzero(spheres.group == g)
-        loc = pP[near, None, :] + off[ri[near]][:, members]
-        dg = signed_distance_local(loc, rad_p, h) - spheres.radii_m[members]
+        dg = signed_distance_local(in_p(spheres.centres_R[members], near), rad_p, h)
+        dg -= spheres.radii_m[members]
         kg = np.argmin(dg, axis=1)
         d[near, col] = dg[np.arange(near.size), kg]
         ids[near, col] = members[kg]
     rows = np.arange(d.shape[0])
     k = np.argmin(d, axis=1)
-    z = p[:, 2:3] + (R[:, 2, :] @ spheres.centres_R.T)[ri]
+    z_off = R[:, 2, :] @ spheres.centres_R.T
+    z = p[:, 2:3] + (z_off if ri is None else z_off[ri])
     ground = (z - spheres.radii_m).min(axis=1) - ground_z_m
     return d[rows, k], ids[rows, k], ground
 
