@@ -483,7 +483,7 @@ mission:
                               # not worth flying on; continue only warns (the ground station)
 
 # Schema: flightstack/config/logging.py (every key has a unit and a range, checked at load).
-# Format and layout of the file: flightstack/logging/ulog.py; reading: docs/operations.md.
+# Format and layout of the file: flightstack/flightlog/ulog.py; reading: docs/operations.md.
 # Task: tasks.logger, 250 Hz (short runs: median ~75-180 us; tools/bench/flight_log.py).
 logging:
   directory: runs/logs        # created if missing; relative to the daemon's working directory

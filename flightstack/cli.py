@@ -1,13 +1,30 @@
-"""The ``flightstack`` command."""
+"""The ``flightstack`` command.
+
+The onboard commands (``run``, ``config check``) are defined here. The ground commands
+(``status``, ``sitl``, ``analyze``, ``plan``: :data:`GROUND_COMMANDS`) live in the ground
+package ``othex_ground``; :func:`main` forwards them to ``othex_ground.cli.main``, imported
+only then, so the daemon (``flightstack run``) never loads a ground module.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import signal
 import sys
 from pathlib import Path
 
 DEFAULT_STACK = "config/stack.yaml"
+
+# The ground commands and their one-line help (shown here and by othex_ground.cli's parsers,
+# which define their arguments).
+GROUND_COMMANDS = {
+    "status": "task monitor of a running stack",
+    "sitl": "fly the pipe inspection in software-in-the-loop",
+    "analyze": "inspection report of a flight log: weld map, points, figures",
+    "plan": "plan a contact inspection: mission -> trajectory file",
+}
+GROUND_CLI = "othex_ground.cli"
 
 
 def _cmd_config_check(args: argparse.Namespace) -> int:
@@ -26,7 +43,7 @@ def _cmd_config_check(args: argparse.Namespace) -> int:
     return 1
 
 
-def _load_stack_or_exit(path: str):
+def load_stack_or_exit(path: str):
     from .config.stack import load_stack
     from .core.validate import ConfigError
 
@@ -35,14 +52,6 @@ def _load_stack_or_exit(path: str):
     except ConfigError as e:
         print(f"flightstack: bad configuration:\n{e}", file=sys.stderr)
         raise SystemExit(2) from None
-
-
-def _cmd_status(args: argparse.Namespace) -> int:
-    from .status import run_status
-
-    cfg = _load_stack_or_exit(args.config)
-    connect = args.connect or list(cfg.bus.listen)
-    return run_status(connect, cfg.vehicle.namespace, args.timeout, args.watch, args.topics)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -54,7 +63,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .tasks.fc_link import LockstepTimeout
     from .tasks.mission import MissionSetupError
 
-    cfg = _load_stack_or_exit(args.config)
+    cfg = load_stack_or_exit(args.config)
     try:
         daemon = build_daemon(cfg, lockstep=args.lockstep)
     except (UnknownTaskError, DeviceError, WiringError, ConfigError, MissionSetupError) as e:
@@ -99,24 +108,28 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_sitl(args: argparse.Namespace) -> int:
-    from .sitl import SitlOptions, run_sitl
+def _add_ground_stub(sub, name: str) -> None:
+    """List a ground command in ``flightstack --help``; :func:`main` forwards it before parsing."""
+    sub.add_parser(name, help=GROUND_COMMANDS[name], add_help=False)
 
-    opts = SitlOptions(
-        scenario=args.scenario,
-        seed=args.seed,
-        duration_s=args.duration,
-        realtime=args.realtime,
-        stack_path=Path(args.config),
-        robot_path=Path(args.robot),
-        mission_path=args.mission,
-        survey_error=args.survey_error,
-    )
-    return run_sitl(opts, args.out)
+
+def _ground_main(argv: list[str]) -> int:
+    try:
+        ground = importlib.import_module(GROUND_CLI)
+    except ModuleNotFoundError as e:
+        if e.name not in (GROUND_CLI, GROUND_CLI.partition(".")[0]):
+            raise
+        print(
+            f"flightstack: '{argv[0]}' is a ground command and the ground package "
+            f"({GROUND_CLI.partition('.')[0]}) is not installed here",
+            file=sys.stderr,
+        )
+        return 2
+    return ground.main(argv)
 
 
 def make_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="flightstack", description=__doc__)
+    p = argparse.ArgumentParser(prog="flightstack", description=__doc__.partition("\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
 
     cfg = sub.add_parser("config", help="configuration tools")
@@ -125,13 +138,7 @@ def make_parser() -> argparse.ArgumentParser:
     chk.add_argument("paths", nargs="+", type=Path)
     chk.set_defaults(func=_cmd_config_check)
 
-    st = sub.add_parser("status", help="task monitor of a running stack")
-    st.add_argument("--config", default=DEFAULT_STACK)
-    st.add_argument("--connect", action="append", help="Zenoh endpoint of the stack")
-    st.add_argument("--timeout", type=float, default=5.0, help="s to wait for an answer")
-    st.add_argument("--watch", action="store_true", help="refresh every second")
-    st.add_argument("--topics", action="store_true", help="also print per-topic counters")
-    st.set_defaults(func=_cmd_status)
+    _add_ground_stub(sub, "status")
 
     run = sub.add_parser("run", help="run the onboard daemon")
     run.add_argument("--config", default=DEFAULT_STACK)
@@ -141,38 +148,15 @@ def make_parser() -> argparse.ArgumentParser:
     )
     run.set_defaults(func=_cmd_run)
 
-    sitl = sub.add_parser("sitl", help="fly the pipe inspection in software-in-the-loop")
-    sitl.add_argument("--scenario", default="nominal", help="name in config/scenarios or path")
-    sitl.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
-    sitl.add_argument(
-        "--duration", type=float, default=400.0, help="simulated s at most (0: no limit)"
-    )
-    sitl.add_argument("--realtime", action="store_true", help="wall clock instead of lockstep")
-    sitl.add_argument("--out", type=Path, default=None, help="run folder (runs/<time>)")
-    sitl.add_argument("--config", default=DEFAULT_STACK)
-    sitl.add_argument("--robot", default="config/robot/othex.yaml")
-    sitl.add_argument(
-        "--mission",
-        type=Path,
-        default=None,
-        help="mission file to fly (kind: mission); default: the stack config's",
-    )
-    sitl.add_argument(
-        "--survey-error",
-        action="store_true",
-        help="fly although the scenario's pipe is not the mission's (a wrong survey on purpose)",
-    )
-    sitl.set_defaults(func=_cmd_sitl)
-
-    from .analyze.cli import add_analyze_parser
-    from .plan_cli import add_plan_parser
-
-    add_analyze_parser(sub)
-    add_plan_parser(sub)
+    for name in ("sitl", "analyze", "plan"):
+        _add_ground_stub(sub, name)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in GROUND_COMMANDS:
+        return _ground_main(argv)
     args = make_parser().parse_args(argv)
     return args.func(args)
 

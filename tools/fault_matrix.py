@@ -43,9 +43,9 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from flightstack.analyze.logsource import open_log  # noqa: E402
-from flightstack.experiments import Job, RunRecord, run_all  # noqa: E402
-from flightstack.logging.sitl_log import resolved_scenario_text  # noqa: E402
+from othex_ground.analyze.logsource import open_log  # noqa: E402
+from othex_ground.experiments import Job, RunRecord, run_all  # noqa: E402
+from othex_ground.sitl_log import resolved_scenario_text  # noqa: E402
 
 RUN_ORDER = ("scan", "push", "detach", "takeoff", "approach", "landing")
 MIN_CLEARANCE_M = 0.05  # the mission's tolerances.min_clearance_m

@@ -33,7 +33,7 @@ import yaml
 
 from flightstack.core.msgs import ComponentHealth, MessageFormatError, decode_any
 from flightstack.core.zenoh_session import open_session
-from flightstack.sitl import loop_cpu, plant_set_up
+from othex_ground.sitl import loop_cpu, plant_set_up
 
 ROOT = Path(__file__).resolve().parents[1]
 MIN_RATE_RATIO = 0.95  # of the configured rate, every link (issue 16: the whole stack keeps up)

@@ -40,8 +40,8 @@ from ..config.mission import survey_record
 from ..core.bus import Bus
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ComponentHealth, Event, ProcessStats
+from ..flightlog.recorder import FlightRecorder, config_text
 from ..gcs.params import ParameterStore
-from ..logging.recorder import FlightRecorder, config_text
 
 WRITER_DROPS, BUS_DROPS, WRITE_ERROR, LOW_SPACE = 1, 2, 4, 8
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from flightstack.analyze.metrics import outcome
-from flightstack.logging.reader import ColumnLog
+from flightstack.flightlog.reader import ColumnLog
+from othex_ground.analyze.metrics import outcome
 
 
 class _Log(ColumnLog):

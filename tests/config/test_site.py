@@ -24,7 +24,7 @@ from flightstack.config.mission import (
 from flightstack.config.mission_run import MissionRunConfig
 from flightstack.config.stack import load_stack
 from flightstack.core.validate import ConfigError
-from flightstack.sitl import SiteError, SitlOptions, check_site, run_sitl, site_differences
+from othex_ground.sitl import SiteError, SitlOptions, check_site, run_sitl, site_differences
 
 OLD_PIPE = {  # the example pipe stack.yaml carried before: 0.6 m here, 0.4 m in the mission
     "center_W_m": [1.8, 0.0, 1.2],
@@ -125,7 +125,7 @@ def test_the_survey_record_reads_back_as_the_missions_pipe(repo_root):
 
 def _scenario(tmp_path: Path, **pipe) -> Path:
     """The nominal scenario, resolved, with ``pipe`` changed."""
-    from flightstack.logging.sitl_log import resolved_scenario_text
+    from othex_ground.sitl_log import resolved_scenario_text
 
     sc = yaml.safe_load(resolved_scenario_text("nominal"))
     sc["pipe"].update(pipe)

@@ -12,7 +12,6 @@ from fuzz_helpers import ROOT, fuzz_settings, mutated_bytes
 from hypothesis import example, given
 from hypothesis import strategies as st
 
-from flightstack.analyze.logsource import LogFormatError, open_log, write_npz_log
 from flightstack.config.logging import LoggingConfig
 from flightstack.config.stack import load_stack
 from flightstack.core.bus import InMemoryBus
@@ -20,10 +19,11 @@ from flightstack.core.clock import SimClock
 from flightstack.core.executive import Executive, Task, TaskTiming
 from flightstack.core.msgs import Imu
 from flightstack.core.validate import from_mapping
+from flightstack.flightlog import ulog
+from flightstack.flightlog.reader import LogReadError
 from flightstack.gcs.params import ParameterStore
-from flightstack.logging import ulog
-from flightstack.logging.reader import LogReadError
 from flightstack.tasks.logger import LoggerTask, build_recorder
+from othex_ground.analyze.logsource import LogFormatError, open_log, write_npz_log
 
 TICKS = 200
 

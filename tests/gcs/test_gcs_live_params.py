@@ -24,8 +24,8 @@ from flightstack.app import build_daemon
 from flightstack.config.stack import load_stack
 from flightstack.core.clock import SimClock
 from flightstack.core.msgs import EcRaw
+from flightstack.flightlog import UlogLogSource
 from flightstack.gcs.live import replaced
-from flightstack.logging import UlogLogSource
 
 mv = mavutil.mavlink
 TASKS = ("controller", "arm_control", "ec", "logger", "gcs")

@@ -17,7 +17,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
 _spec = importlib.util.spec_from_file_location(
-    "daemon_harness", ROOT / "tests/logging/daemon_harness.py"
+    "daemon_harness", ROOT / "tests/flightlog/daemon_harness.py"
 )
 harness = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(harness)

@@ -338,7 +338,7 @@ def run_ec_task(rec: Recording, cal, thr, task_hz: float = 100.0, status=None):
 
 
 def recording_topics(rec: Recording, raw, feats) -> dict:
-    from flightstack.analyze import columns
+    from othex_ground.analyze import columns
 
     n = rec.t_ee.size
     ee = {

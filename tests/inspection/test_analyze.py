@@ -10,11 +10,11 @@ import pytest
 import yaml
 from ec_scans import ROOT, recording_meta, recording_topics, run_ec_task
 
-from flightstack.analyze import NpzLogSource, open_log, write_npz_log
-from flightstack.analyze.cli import main
-from flightstack.analyze.weld_report import analyze_inspection, inspection_settings
 from flightstack.estimation.health import Flag
-from flightstack.logging.reader import LogReadError
+from flightstack.flightlog.reader import LogReadError
+from othex_ground.analyze import NpzLogSource, open_log, write_npz_log
+from othex_ground.analyze.cli import main
+from othex_ground.analyze.weld_report import analyze_inspection, inspection_settings
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 import yaml
 from conftest import MISSION, ROOT
 
-from flightstack.plan_cli import main
 from flightstack.reference.io import read_trajectory
+from othex_ground.plan_cli import main
 
 
 def _mission(tmp_path, region, passes=2, spacing=0.034):

@@ -5,7 +5,7 @@ need the vehicle in contact, not the whole raster), or another site merged into 
 scenario is ``nominal`` resolved, with the faults and changes of the test (a pipe that is not
 the mission's only with ``survey_error``: the launcher refuses it otherwise); the stack is
 ``config/stack.yaml`` with the test's changes. The run goes through
-``flightstack.sitl.run_sitl``, as ``tools/sitl`` does, and the test reads the run's
+``othex_ground.sitl.run_sitl``, as ``tools/sitl`` does, and the test reads the run's
 ``metrics.json`` and ``log.ulg`` (its ``truth`` topic and events).
 """
 
@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from flightstack.analyze.logsource import open_log
-from flightstack.logging.sitl_log import resolved_scenario_text
-from flightstack.sitl import SitlOptions, run_sitl
+from othex_ground.analyze.logsource import open_log
+from othex_ground.sitl import SitlOptions, run_sitl
+from othex_ground.sitl_log import resolved_scenario_text
 
 ROOT = Path(__file__).resolve().parents[2]
 

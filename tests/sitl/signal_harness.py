@@ -26,7 +26,7 @@ import numpy as np
 import yaml
 from mission_harness import ROOT, _merge, short_mission
 
-from flightstack.sitl import write_run_config
+from othex_ground.sitl import write_run_config
 
 Truth = dict[str, np.ndarray]
 

@@ -3,7 +3,7 @@ lands per ``mission.failsafe.log_failure: land`` with the outcome naming it.
 
 The failure is injected in the daemon's writer (``logging.fail_after_bytes``: ENOSPC once the
 file would pass that size, the kernel's behaviour on a full disk, checked against a real
-``/dev/full`` and a real RLIMIT_FSIZE in ``tests/logging/test_log_failure.py``). The log is
+``/dev/full`` and a real RLIMIT_FSIZE in ``tests/flightlog/test_log_failure.py``). The log is
 ~0.35 MB per simulated second in this mission: 11.5 MB is reached in the scan, in contact.
 What happened after the failure is not in the flight log (that is the point): the ground
 station's STATUSTEXTs (a real pymavlink client) and the simulator's truth say it.

@@ -30,8 +30,8 @@ import pytest
 import yaml
 
 from flightstack.gcs.mavlink import mavlink as mv
-from flightstack.sitl import write_run_config
-from flightstack.sitl_progress import MissionWatch
+from othex_ground.sitl import write_run_config
+from othex_ground.sitl_progress import MissionWatch
 
 pytestmark = pytest.mark.slow
 

@@ -14,8 +14,8 @@ import pytest
 import yaml
 from mission_harness import ROOT, fly
 
-from flightstack.analyze import analyze, open_log
 from flightstack.config.mission import load_mission
+from othex_ground.analyze import analyze, open_log
 
 pytestmark = pytest.mark.slow
 

@@ -43,7 +43,7 @@ import yaml
 from mission_harness import fly
 from test_failsafes import MIN_CLEARANCE_M, SPEED_MIN_HZ, phase_at
 
-from flightstack.sitl_progress import MissionWatch
+from othex_ground.sitl_progress import MissionWatch
 
 pytestmark = pytest.mark.slow
 

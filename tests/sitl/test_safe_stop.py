@@ -28,7 +28,7 @@ from signal_harness import SignalRun, after, fly_and_signal, in_contact_scan
 from flightstack.control.flight_sequence import Command, Phase
 from flightstack.daemon.safe_stop import SafeStop
 from flightstack.mission.machine import MissionPhase
-from flightstack.sitl import write_run_config
+from othex_ground.sitl import write_run_config
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -15,9 +15,9 @@ import pytest
 import yaml
 
 from firmware_sim.config import load_scenario
-from flightstack import campaign as cp
 from flightstack.config.mission import load_mission
-from flightstack.sitl import site_differences
+from othex_ground import campaign as cp
+from othex_ground.sitl import site_differences
 
 ROOT = Path(__file__).resolve().parents[2]
 N = 150
@@ -153,7 +153,7 @@ def test_the_replay_command_and_the_folder_give_the_same_draw(tmp_path):
     (tmp_path / "a/draw-004/draw.json").write_text(json.dumps(info))
     assert cp.main(replay) == 2  # not the draw this code makes: refused, not flown
     # through tools/experiments' entry point as well; --draw asks for --random 1
-    from flightstack import experiments
+    from othex_ground import experiments
 
     assert experiments.main(["--random", "2", "--seed", "5", "--draw", "1", "--dry-run"]) == 2
 

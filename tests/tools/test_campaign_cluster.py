@@ -1,4 +1,4 @@
-"""One draw of the campaign flown twice, briefly: here (:func:`flightstack.campaign.run_draw`,
+"""One draw of the campaign flown twice, briefly: here (:func:`othex_ground.campaign.run_draw`,
 as ``--jobs`` runs it) and as a task on a Dask ``LocalCluster`` bound to 127.0.0.1 (as
 ``--cluster`` runs it, the folder shipped back as an archive). The two runs are the same run:
 the same plan, the same simulated truth byte for byte, the same metrics but for the wall-clock
@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flightstack import campaign as cp
-from flightstack.logging.sitl_log import read_truth_csv
+from othex_ground import campaign as cp
+from othex_ground.sitl_log import read_truth_csv
 
 pytestmark = pytest.mark.slow
 distributed = pytest.importorskip("distributed", reason="the [cluster] extra is not installed")

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from flightstack import experiments as ex
+from othex_ground import experiments as ex
 
 ROOT = Path(__file__).resolve().parents[2]
 

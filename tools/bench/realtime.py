@@ -41,7 +41,7 @@ sys.path.insert(0, str(ROOT))
 
 from _common import calib_us, report
 
-from flightstack.analyze.logsource import open_log
+from othex_ground.analyze.logsource import open_log
 
 HOT_PATH = ("fc_rx", "ukf", "reference_player", "controller", "fc_tx")
 TARGETS = {

@@ -36,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 from _common import report
 from sim_lockstep import run_sim
 
-from flightstack.sitl import write_run_config
+from othex_ground.sitl import write_run_config
 
 TARGET_RTF = 3.0
 TARGET_CPU_S_PER_SIM_S = 0.35

@@ -1,7 +1,7 @@
 """Runs the real ``flightstack`` command (``cli.main``) on a test stack.yaml with only the
 operations tasks (logger, gcs, service) and no devices.
 
-Usage: python tests/logging/daemon_harness.py run --config <stack.yaml> [...]
+Usage: python tests/flightlog/daemon_harness.py run --config <stack.yaml> [...]
 :func:`write_stack` writes such a stack.yaml.
 """
 

@@ -1,8 +1,8 @@
 """The figures of a SITL inspection, recomputed from its flight log alone (``metrics.json``).
 
 Inputs: a :class:`~.logsource.LogSource` of the run's ``log.ulg`` (the stack's topics with the
-simulator's ``truth`` beside them, :mod:`flightstack.logging.sitl_log`), and the weld map of
-the inspection analysis (:func:`flightstack.analyze.analyze` on the same log).
+simulator's ``truth`` beside them, :mod:`othex_ground.sitl_log`), and the weld map of
+the inspection analysis (:func:`othex_ground.analyze.analyze` on the same log).
 
 Definitions (``docs/mission.md``):
 

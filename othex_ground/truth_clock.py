@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .reader import UlogLogSource
+from flightstack.flightlog.reader import UlogLogSource
 
 SEQ_WRAP = 256
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config.inspection import (
+from flightstack.config.inspection import (
     SITE_KEYS,
     InspectionConfig,
     calibration_from_mapping,
@@ -24,14 +24,14 @@ from ..config.inspection import (
     load_calibration,
     load_inspection,
 )
-from ..config.mission import (
+from flightstack.config.mission import (
     SurveyRecord,
     load_mission,
     survey_from_mapping,
     survey_record,
 )
-from ..estimation.health import UNHEALTHY, Flag
-from ..inspection import (
+from flightstack.estimation.health import UNHEALTHY, Flag
+from flightstack.inspection import (
     Calibration,
     PipeSurvey,
     Thresholds,
@@ -53,6 +53,7 @@ from ..inspection import (
     weld_map_params,
     weld_points,
 )
+
 from .logsource import LogFormatError, LogSource
 
 # End-effector estimates not used for positions: the vehicle state is unhealthy, or the tip

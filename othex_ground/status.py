@@ -5,7 +5,7 @@ from __future__ import annotations
 import threading
 import time
 
-from .core.msgs import (
+from flightstack.core.msgs import (
     ComponentHealth,
     ExecutiveStats,
     MessageFormatError,
@@ -13,7 +13,7 @@ from .core.msgs import (
     TopicCounters,
     decode_any,
 )
-from .core.zenoh_session import open_session
+from flightstack.core.zenoh_session import open_session
 
 
 class HealthCollector:

@@ -22,8 +22,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.ticker import MaxNLocator
 
-from ..inspection import clock_hours, contact_points_W, pipe_coordinates, surface_point_W
-from ..model.so3 import quat_to_rot, rpy_from_rot
+from flightstack.inspection import clock_hours, contact_points_W, pipe_coordinates, surface_point_W
+from flightstack.model.so3 import quat_to_rot, rpy_from_rot
+
 from .logsource import LogSource
 from .weld_report import InspectionAnalysis
 

@@ -3,15 +3,16 @@
 - :mod:`.ulog` — the file format as bytes (pure);
 - :mod:`.writer` — the background writer thread and its bounded queue;
 - :mod:`.recorder` — which topics, at which rates, drop accounting;
-- :mod:`.reader` — the logs back as topics of column arrays (no pyulog needed);
-- :mod:`.sitl_log` — a SITL run's log: the stack's log with the simulator's truth and scenario.
+- :mod:`.reader` — the logs back as topics of column arrays (no pyulog needed).
+
+A SITL run's log (the stack's log with the simulator's truth and scenario) is written on the
+ground, by :mod:`othex_ground.sitl_log`.
 
 The task that runs it is :class:`flightstack.tasks.logger.LoggerTask`.
 """
 
 from .reader import LogReadError, UlogLogSource
 from .recorder import FlightRecorder, RatePlan, RecorderStats, config_text
-from .sitl_log import SitlLogError, resolved_scenario_text, write_sitl_log
 from .writer import LogFileError, UlogFileWriter, WriterStats
 
 __all__ = [
@@ -20,11 +21,8 @@ __all__ = [
     "LogReadError",
     "RatePlan",
     "RecorderStats",
-    "SitlLogError",
     "UlogFileWriter",
     "UlogLogSource",
     "WriterStats",
     "config_text",
-    "resolved_scenario_text",
-    "write_sitl_log",
 ]

@@ -1,6 +1,6 @@
 """Reading the flight logs this stack writes, without pyulog: topics as column arrays.
 
-:class:`UlogLogSource` offers the interface of ``flightstack.analyze.logsource.LogSource``:
+:class:`UlogLogSource` offers the interface of ``othex_ground.analyze.logsource.LogSource``:
 per bus topic (name without namespace), a mapping field name -> numpy array with one row per
 message in publication order (``t_pub_s``, ``t_sample_s``, then every message field; vectors
 as (N, count) arrays, text as str arrays), and ``meta``: the sections of the configuration the
@@ -14,10 +14,10 @@ decoded with the message schema and are bit-identical to what was published. A l
 this build does not know are listed in ``skipped`` rather than guessed at.
 
 Formats that are not bus messages (no ``schema_id`` after the timestamp: the simulator's
-``truth`` that :mod:`.sitl_log` adds) are decoded from their own ULog format definition, as
-any ULog reader would, and named after the format. Their columns are the fields by name
-(``timestamp`` in µs included) and, for groups of scalar fields that are the components of
-one vector (``p_W_R_x _y _z``, ``q_W_R_w _x _y _z``, ``w_hz_1 .. _6``, as the simulator's
+``truth`` that :mod:`othex_ground.sitl_log` adds) are decoded from their own ULog format
+definition, as any ULog reader would, and named after the format. Their columns are the fields
+by name (``timestamp`` in µs included) and, for groups of scalar fields that are the components
+of one vector (``p_W_R_x _y _z``, ``q_W_R_w _x _y _z``, ``w_hz_1 .. _6``, as the simulator's
 truth names them), the vector as one (N, count) array under the group's name (``p_W_R``).
 The scenario of a SITL log (information ``sim.scenario``) is ``meta['scenario']``.
 """

@@ -12,8 +12,14 @@ import sys
 import threading
 import time
 
-from .core.msgs import Event, ExecutiveStats, MessageFormatError, MissionStatus, decode_any
-from .core.zenoh_session import open_session
+from flightstack.core.msgs import (
+    Event,
+    ExecutiveStats,
+    MessageFormatError,
+    MissionStatus,
+    decode_any,
+)
+from flightstack.core.zenoh_session import open_session
 
 FINAL = ("completed", "aborted")
 SOURCES = ("mission", "flight")  # whose events are shown (the rest is in the log)

@@ -8,9 +8,9 @@ from pathlib import Path
 
 
 def add_analyze_parser(sub) -> None:
-    p = sub.add_parser(
-        "analyze", help="inspection report of a flight log: weld map, points, figures"
-    )
+    from flightstack.cli import GROUND_COMMANDS
+
+    p = sub.add_parser("analyze", help=GROUND_COMMANDS["analyze"])
     p.add_argument("log", type=Path, help="flight log (.npz recording; .ulg later)")
     p.add_argument("--out", type=Path, required=True, help="output folder (created)")
     p.add_argument(
@@ -32,7 +32,8 @@ def add_analyze_parser(sub) -> None:
 
 
 def run_analyze(args: argparse.Namespace) -> int:
-    from ..core.validate import ConfigError
+    from flightstack.core.validate import ConfigError
+
     from . import LogFormatError, analyze
 
     try:

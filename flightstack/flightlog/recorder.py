@@ -125,7 +125,7 @@ class FlightRecorder:
         meta: Mapping[str, Any] | None = None,
     ):
         """``meta``: more JSON-able mappings to keep in the log (e.g. ``calibration``), read
-        back by :class:`~flightstack.logging.reader.UlogLogSource` as ``meta[<key>]``."""
+        back by :class:`~flightstack.flightlog.reader.UlogLogSource` as ``meta[<key>]``."""
         self.bus = bus
         self.cfg = cfg
         self.plan = RatePlan(cfg)

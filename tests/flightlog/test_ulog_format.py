@@ -7,7 +7,7 @@ import pytest
 from pyulog import ULog
 
 from flightstack.core.msgs import ALL_MESSAGES, F, Message, decode_any
-from flightstack.logging import ulog
+from flightstack.flightlog import ulog
 
 
 def sample(cls: type[Message], k: int) -> Message:

@@ -24,7 +24,9 @@ DEFAULT_STACK = "config/stack.yaml"
 
 def add_plan_parser(sub) -> None:
     """Register ``plan`` on the ``flightstack`` sub-command parser."""
-    p = sub.add_parser("plan", help="plan a contact inspection: mission -> trajectory file")
+    from flightstack.cli import GROUND_COMMANDS
+
+    p = sub.add_parser("plan", help=GROUND_COMMANDS["plan"])
     p.add_argument("--mission", required=True, type=Path, help="mission file (kind: mission)")
     p.add_argument("--out", required=True, type=Path, help="trajectory file to write")
     p.add_argument("--plot", type=Path, default=None, help="folder for PNG figures")
@@ -37,14 +39,14 @@ def add_plan_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .config.control import load_control
-    from .config.mission import load_mission
-    from .config.robot import load_robot
-    from .core.validate import ConfigError
-    from .model.robot_model import build_model
-    from .planning.errors import PlanningError
-    from .planning.planner import Planner
-    from .reference.io import write_trajectory
+    from flightstack.config.control import load_control
+    from flightstack.config.mission import load_mission
+    from flightstack.config.robot import load_robot
+    from flightstack.core.validate import ConfigError
+    from flightstack.model.robot_model import build_model
+    from flightstack.planning.errors import PlanningError
+    from flightstack.planning.planner import Planner
+    from flightstack.reference.io import write_trajectory
 
     t0 = time.perf_counter()
 
@@ -79,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _metadata(plan, mission, model, plan_s: float) -> dict[str, str]:
-    from .config.mission import pipe_text
+    from flightstack.config.mission import pipe_text
 
     s = plan.summary
     return {
@@ -173,7 +175,7 @@ def _shade_contact(ax, k) -> None:
 def _plot_path(plt, plan):
     import numpy as np
 
-    from .planning.kinematics import arm_points_R
+    from flightstack.planning.kinematics import arm_points_R
 
     k, pipe = plan.knots, plan.pipe
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 5.5))
@@ -223,7 +225,7 @@ def _plot_path(plt, plan):
 def _plot_dofs(plt, plan):
     import numpy as np
 
-    from .model.so3 import rpy_from_rot
+    from flightstack.model.so3 import rpy_from_rot
 
     k, tr = plan.knots, plan.trajectory
     fig, axs = plt.subplots(4, 1, figsize=(12, 10), sharex=True)

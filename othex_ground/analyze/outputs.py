@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..inspection import clock_hours, surface_point_W
+from flightstack.inspection import clock_hours, surface_point_W
+
 from .weld_report import InspectionAnalysis
 
 CONVENTIONS = (

@@ -10,7 +10,7 @@ import time
 from pyulog import ULog
 from ulog_helpers import build_run
 
-from flightstack.logging.writer import UlogFileWriter
+from flightstack.flightlog.writer import UlogFileWriter
 
 
 def test_a_full_queue_refuses_without_blocking(tmp_path):

@@ -152,7 +152,7 @@ def weld_line_axial(a: float, yaw: float, pitch: float, radius: float, th: np.nd
 def base_files(root: Path = REPO) -> tuple[dict, dict, float]:
     """The nominal scenario (resolved), the base mission, and the weld threshold in the
     simulated instrument's units (stack.yaml's calibrated threshold x liftoff_air / span)."""
-    from .logging.sitl_log import resolved_scenario_text
+    from .sitl_log import resolved_scenario_text
 
     scenario = yaml.safe_load(resolved_scenario_text(root / NOMINAL_SCENARIO))
     mission = yaml.safe_load((root / BASE_MISSION).read_text())
@@ -446,7 +446,7 @@ def _refusal(log: Path) -> str:
 
 def min_clearance_mm(truth_csv: Path) -> float | None:
     """The smallest propeller-disc to pipe-surface distance of the run's ground truth."""
-    from .logging.sitl_log import read_truth_csv
+    from .sitl_log import read_truth_csv
 
     if not truth_csv.exists():
         return None

@@ -10,14 +10,14 @@
   ``timestamp`` (µs), ``t_pub_s`` and ``t_sample_s`` on the **stack's clock**, as every bus
   topic has them; the truth records are merged into the data section in time order;
 - the resolved scenario YAML as the multi-information ``sim.scenario``, and under
-  ``meta_json.truth`` what the analysis reads (:mod:`flightstack.analyze`): the true weld plane
+  ``meta_json.truth`` what the analysis reads (:mod:`othex_ground.analyze`): the true weld plane
   (``weld_plane``: ``point_W_m``, ``normal_W``), the pipe (centre, axis, diameter, length), the
   unit of every truth field, and the clock offset used.
 
 **The clock.** In lockstep the stack's clock is the IMU tick count (``t = k dt``, the first
 IMU frame is tick 0), and the IMU frame of tick ``k`` carries the plant state after its step
 ``k + 1``: the stack time of a truth row is its plant time minus one physics step,
-``t_stack = t_s - PLANT_MINUS_STACK_S`` (README, lockstep; ``tests/logging/test_sitl_log.py``
+``t_stack = t_s - PLANT_MINUS_STACK_S`` (README, lockstep; ``tests/flightlog/test_sitl_log.py``
 checks it on a real run: the truth and the estimate agree to a fraction of a millimetre at
 matched stamps, and worse one tick either side). On the wall clock (real-time SITL, HIL) the
 truth is placed on the stack's clock through the tk3 IMU frames' sequence numbers
@@ -41,13 +41,14 @@ from typing import Any
 import numpy as np
 import yaml
 
-from . import ulog
+from flightstack.flightlog import ulog
+
 from .truth_clock import TruthClockError, wall_clock_map
 
 PLANT_MINUS_STACK_S = 1e-3  # one physics step (1 kHz): see the module docstring
 TRUTH_FORMAT = "truth"
 SCENARIO_INFO = "sim.scenario"
-SCENARIOS = Path(__file__).resolve().parents[2] / "config" / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"
 
 _HEAD = struct.Struct("<HB")
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")

@@ -22,8 +22,8 @@ from pyulog import ULog
 from ulog_helpers import build_run
 
 from flightstack.core.msgs import ComponentHealth
-from flightstack.logging import ulog
-from flightstack.logging.writer import FlushTimes, UlogFileWriter
+from flightstack.flightlog import ulog
+from flightstack.flightlog.writer import FlushTimes, UlogFileWriter
 from flightstack.tasks.logger import LOW_SPACE, WRITE_ERROR
 
 CHILD = Path(__file__).with_name("fsize_child.py")

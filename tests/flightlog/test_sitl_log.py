@@ -28,16 +28,16 @@ from flightstack.config.stack import load_stack
 from flightstack.core.bus import InMemoryBus
 from flightstack.core.clock import SimClock
 from flightstack.core.executive import Executive
+from flightstack.flightlog import UlogLogSource
 from flightstack.gcs.params import ParameterStore
-from flightstack.logging import UlogLogSource
-from flightstack.logging.sitl_log import (
+from flightstack.tasks.logger import LoggerTask, build_recorder
+from othex_ground.sitl_log import (
     PLANT_MINUS_STACK_S,
     SitlLogError,
     read_truth_csv,
     resolved_scenario_text,
     write_sitl_log,
 )
-from flightstack.tasks.logger import LoggerTask, build_recorder
 
 ROOT = Path(__file__).resolve().parents[2]
 DURATION_S = 12.0

@@ -27,8 +27,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..core.msgs import Message
-from ..logging.reader import ColumnLog, LogReadError, UlogLogSource
+from flightstack.core.msgs import Message
+from flightstack.flightlog.reader import ColumnLog, LogReadError, UlogLogSource
 
 _SEP = "::"
 _META = "__meta__"

@@ -9,7 +9,7 @@ from ulog_helpers import ROOT, Sensors, build_run
 
 from flightstack.core.clock import SimClock
 from flightstack.core.msgs import Imu
-from flightstack.logging.reader import LogReadError, UlogLogSource
+from flightstack.flightlog.reader import LogReadError, UlogLogSource
 
 
 class Recorder(Sensors):

@@ -18,8 +18,8 @@ both files and what differs; ``--survey-error`` flies anyway (a test of a survey
 wrong on purpose), and says so.
 
 Everything of the run is in ``runs/<time>/``: ``log.ulg`` (the flight log with the
-simulator's ground truth, :mod:`flightstack.logging.sitl_log`, and the survey the stack flew,
-``meta['survey']``), ``metrics.json`` (:mod:`flightstack.analyze.metrics`), the weld map and
+simulator's ground truth, :mod:`othex_ground.sitl_log`, and the survey the stack flew,
+``meta['survey']``), ``metrics.json`` (:mod:`othex_ground.analyze.metrics`), the weld map and
 the report with its figures (``flightstack analyze``), the run's ``stack.yaml`` and
 ``mission.yaml`` (the copy of the mission file it flew) and both processes' logs. The exit
 code is 0 when the mission completed, 2 when the run was refused before it started.
@@ -44,7 +44,7 @@ from pathlib import Path
 
 import yaml
 
-from .daemon.realtime import cpus_besides
+from flightstack.daemon.realtime import cpus_besides
 
 SIM_READY_TIMEOUT_S = 30.0
 # The scenario's pipe and floor agree with the mission's within these: a survey to a
@@ -160,10 +160,11 @@ class SiteError(ValueError):
 def check_site(opts: SitlOptions) -> RunSite:
     """The mission file of the run (``opts.mission_path`` or the stack config's) against the
     scenario; raises :class:`SiteError` when they differ (unless ``opts.survey_error``)."""
-    from .config.mission import load_mission
-    from .config.stack import load_stack
-    from .core.validate import ConfigError
-    from .logging.sitl_log import SitlLogError, resolved_scenario_text
+    from flightstack.config.mission import load_mission
+    from flightstack.config.stack import load_stack
+    from flightstack.core.validate import ConfigError
+
+    from .sitl_log import SitlLogError, resolved_scenario_text
 
     try:
         stack = load_stack(opts.stack_path)

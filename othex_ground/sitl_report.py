@@ -1,8 +1,8 @@
 """The end of a SITL run: the flight log with the truth, the metrics, the weld map, the summary.
 
-``finish_run`` writes into the run folder ``log.ulg`` (:func:`flightstack.logging.sitl_log.
+``finish_run`` writes into the run folder ``log.ulg`` (:func:`othex_ground.sitl_log.
 write_sitl_log`: the stack's log + ``truth`` + the scenario), ``metrics.json``
-(:mod:`flightstack.analyze.metrics`, from ``log.ulg`` alone, plus the run's scenario, seed and
+(:mod:`othex_ground.analyze.metrics`, from ``log.ulg`` alone, plus the run's scenario, seed and
 wall time), the inspection report (``flightstack analyze log.ulg``: ``weld_map.json``,
 ``weld_points.csv``, ``report.md`` and its figures) and prints the summary table. Exit code:
 0 when the mission completed, 1 otherwise.
@@ -46,7 +46,7 @@ def finish_run(opts, run_dir: Path, run, wall_s: float) -> int:
     from .analyze import analyze
     from .analyze.logsource import LogFormatError, open_log
     from .analyze.metrics import mission_metrics
-    from .logging.sitl_log import SitlLogError, resolved_scenario_text, write_sitl_log
+    from .sitl_log import SitlLogError, resolved_scenario_text, write_sitl_log
 
     stack_logs = sorted(run_dir.glob("flightstack_*.ulg"))
     truth = run_dir / "truth.csv"

@@ -1,7 +1,7 @@
 """``tools/experiments``: the paper's experiments flown in lockstep SITL over several seeds.
 
 Experiments (issue 10; ``--only`` selects some of them by name; ``--random N`` runs the
-randomized campaign of :mod:`flightstack.campaign` instead):
+randomized campaign of :mod:`othex_ground.campaign` instead):
 
 - ``nominal``, ``mocap_30hz``, ``mocap_noisy``, ``wind_6mps``: the scenario of that name in
   ``config/scenarios/`` flown with the repository's ``config/stack.yaml``;
