@@ -40,7 +40,7 @@ links:
     imu_timeout_s: 0.5        # no IMU for this long: IMU absent
     min_rate_ratio: 0.8       # a stream below 80 % of its rate...
     rate_fail_s: 1.0          # s, [0, 10]: ...this long fails a motor start (up: reported)
-    # tk3 has no checksum: values that pass the framer are judged (drivers/tk3_judge.py)
+    # tk3 has no checksum: values that pass the framer are judged (drivers/tk3/judge.py)
     gyro_step_rad_s: 2.0      # rad/s per IMU period, [0.1, 100]: 2000 rad/s^2 is no airframe
     acc_step_m_s2: 15.0       # m/s^2 per IMU period, [1, 100]: above the touchdown's 14.8
     gyro_floor_rad_s: 0.05    # rad/s, [0.001, 100]: IMU gate between the floor and the step,

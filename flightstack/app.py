@@ -24,7 +24,7 @@ from .core.clock import Clock, SimClock, WallClock
 from .core.executive import Executive, Task, TaskTiming, WiringError
 from .core.worker import Worker
 from .core.zenoh_session import open_session
-from .drivers.arm_process import ArmBusProcess
+from .drivers.arm.process import ArmBusProcess
 from .drivers.serial_port import SerialPort
 from .model import build_model
 from .tasks.arm_control import ArmControlTask

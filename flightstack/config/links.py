@@ -63,7 +63,7 @@ class ArmSection:
         0.005,
         1.0,
         "a servo's reading unchanged while its commands (slewed at its profile acceleration) "
-        "turned it by more than this is frozen: the arm state is not ok (drivers/arm_judge.py)",
+        "turned it by more than this is frozen: the arm state is not ok (drivers/arm/judge.py)",
         lo_open=True,
     )
     cycle_hz: float = param(

@@ -32,9 +32,9 @@ import sys
 from ..config.links import ArmSection, LinksConfig
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ArmCmd, ArmState, ComponentHealth, Event
-from ..drivers.arm_dynamixel import MX28_2, MX64_2, ArmConfig, DynamixelArm
-from ..drivers.arm_judge import FrozenServoJudge
-from ..drivers.arm_process import ArmBusProcess, ArmCycle
+from ..drivers.arm.dynamixel import MX28_2, MX64_2, ArmConfig, DynamixelArm
+from ..drivers.arm.judge import FrozenServoJudge
+from ..drivers.arm.process import ArmBusProcess, ArmCycle
 
 SERVO_IDS = (1, 2)  # joint 1: MX-64 (2.0), joint 2: MX-28 (2.0)
 COMMAND_STALE_S = 0.5

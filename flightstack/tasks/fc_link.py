@@ -29,10 +29,10 @@ from collections import deque
 from ..config.links import LinksConfig, Tk3Section
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import Battery, ComponentHealth, Imu, MotorCmd, MotorControl, MotorState
-from ..drivers import tk3
-from ..drivers.tk3_judge import JudgeLimits
-from ..drivers.tk3_link import Tk3Batch, Tk3Link, Tk3LinkConfig
-from ..drivers.tk3_sequencer import Phase, SequencerConfig
+from ..drivers.tk3 import protocol as tk3
+from ..drivers.tk3.judge import JudgeLimits
+from ..drivers.tk3.link import Tk3Batch, Tk3Link, Tk3LinkConfig
+from ..drivers.tk3.sequencer import Phase, SequencerConfig
 
 N_MOTORS = 6
 HEALTH_PERIOD_S = 0.1

@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 
 from firmware_sim.devices.dynamixel_bus import DynamixelBus, status_packet
 from firmware_sim.devices.ports import PtyPort
-from flightstack.drivers.arm_dynamixel import (
+from flightstack.drivers.arm.dynamixel import (
     POSITION_UNIT_RAD,
     VELOCITY_UNIT_RAD_S,
     ArmConfig,

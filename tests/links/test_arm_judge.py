@@ -9,13 +9,13 @@ import math
 import numpy as np
 import pytest
 
-from flightstack.drivers.arm_dynamixel import (
+from flightstack.drivers.arm.dynamixel import (
     POSITION_UNIT_RAD,
     VELOCITY_UNIT_RAD_S,
     rad_s_to_units,
     units_to_rad_s,
 )
-from flightstack.drivers.arm_judge import FrozenServoJudge
+from flightstack.drivers.arm.judge import FrozenServoJudge
 
 CYCLE_S = 0.01  # links.arm.cycle_hz 100
 MOTION_RAD = 0.05  # links.arm.frozen_motion_rad

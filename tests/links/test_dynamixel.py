@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from firmware_sim.devices import dynamixel_bus as bus_mod
 from firmware_sim.devices.dynamixel_bus import DynamixelBus, ServoSpec, status_packet
-from flightstack.drivers.arm_dynamixel import (
+from flightstack.drivers.arm.dynamixel import (
     ArmConfig,
     ArmModelMismatch,
     ArmNotResponding,
@@ -140,7 +140,7 @@ def test_stuffing_round_trip() -> None:
 def test_the_bus_process_runs_cycles_without_holding_the_caller(serve) -> None:
     import time
 
-    from flightstack.drivers.arm_process import ArmBusProcess
+    from flightstack.drivers.arm.process import ArmBusProcess
 
     bus = DynamixelBus()
     server, port = serve(bus)
@@ -193,7 +193,7 @@ def test_the_bus_process_runs_cycles_without_holding_the_caller(serve) -> None:
 
 
 def test_a_bus_process_that_cannot_open_the_bus_says_why(tmp_path) -> None:
-    from flightstack.drivers.arm_process import ArmBusProcess, ArmProcessError
+    from flightstack.drivers.arm.process import ArmBusProcess, ArmProcessError
 
     with pytest.raises(ArmProcessError, match="no-such-port"):
         ArmBusProcess(ArmConfig(path=str(tmp_path / "no-such-port")))

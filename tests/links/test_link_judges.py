@@ -20,7 +20,7 @@ from flightstack.config.stack import load_stack
 from flightstack.core.bus import InMemoryBus
 from flightstack.core.executive import TaskBus, TaskTiming
 from flightstack.core.msgs import ArmCmd, ArmState, ComponentHealth, Event, MocapPose
-from flightstack.drivers.arm_dynamixel import POSITION_UNIT_RAD
+from flightstack.drivers.arm.dynamixel import POSITION_UNIT_RAD
 from flightstack.model import arm
 from flightstack.model.robot_model import build_model
 from flightstack.model.so3 import rot_to_quat

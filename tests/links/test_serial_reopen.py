@@ -13,7 +13,7 @@ import time
 
 from firmware_sim.devices.tk3_board import Tk3Board
 from flightstack.drivers.serial_port import SerialPort, ftdi_latency_timer_ms
-from flightstack.drivers.tk3_link import Tk3Link, Tk3LinkConfig
+from flightstack.drivers.tk3.link import Tk3Link, Tk3LinkConfig
 
 
 def unplug(server, port) -> None:

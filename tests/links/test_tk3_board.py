@@ -7,7 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from firmware_sim.devices.tk3_board import SPINNING, STARTING, Tk3Board, Tk3BoardConfig
-from flightstack.drivers import tk3
+from flightstack.drivers.tk3 import protocol as tk3
 
 
 def run(board: Tk3Board, t0_s: float, t1_s: float, dt_s: float = 0.001) -> list[bytes]:

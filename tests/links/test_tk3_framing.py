@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from firmware_sim.devices.tk3_board import escape_frame
-from flightstack.drivers import tk3
+from flightstack.drivers.tk3 import protocol as tk3
 
 SPECIALS = b"^$\\!"
 

@@ -8,8 +8,8 @@ import struct
 import numpy as np
 import pytest
 
-from flightstack.drivers import tk3
-from flightstack.drivers.tk3_judge import JudgeLimits, Tk3Judge
+from flightstack.drivers.tk3 import protocol as tk3
+from flightstack.drivers.tk3.judge import JudgeLimits, Tk3Judge
 
 LIMITS = JudgeLimits(imu_period_s=1e-3, motor_period_s=1e-2, speed_max_hz=75.0)
 

@@ -14,8 +14,8 @@ import random
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from flightstack.drivers import tk3
-from flightstack.drivers.tk3 import LENGTHS, MAX_BODY, REORDER_WINDOW, TEXT_TYPES
+from flightstack.drivers.tk3 import protocol as tk3
+from flightstack.drivers.tk3.protocol import LENGTHS, MAX_BODY, REORDER_WINDOW, TEXT_TYPES
 
 _MAX_RAW = 2 * MAX_BODY + 1
 

@@ -9,9 +9,9 @@ import pytest
 
 from firmware_sim.devices.ports import PtyPort
 from firmware_sim.devices.tk3_board import Tk3Board, Tk3BoardConfig
-from flightstack.drivers import tk3
-from flightstack.drivers.tk3_link import Tk3Link, Tk3LinkConfig
-from flightstack.drivers.tk3_sequencer import Phase, SequencerConfig
+from flightstack.drivers.tk3 import protocol as tk3
+from flightstack.drivers.tk3.link import Tk3Link, Tk3LinkConfig
+from flightstack.drivers.tk3.sequencer import Phase, SequencerConfig
 
 IMU_HZ, MOTOR_HZ = 500.0, 100.0
 

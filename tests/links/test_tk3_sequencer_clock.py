@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from flightstack.drivers import tk3
 from flightstack.drivers.passive_clock import PassiveClock, RateMeter, RemoteClock
-from flightstack.drivers.tk3_sequencer import LinkState, Phase, SequencerConfig, Tk3Sequencer
+from flightstack.drivers.tk3 import protocol as tk3
+from flightstack.drivers.tk3.sequencer import LinkState, Phase, SequencerConfig, Tk3Sequencer
 
 
 def test_passive_clock_removes_arrival_jitter() -> None:

@@ -355,7 +355,7 @@ class Arm:
         r = self.dxl.GroupSyncRead(self.port, self.packet, 132, 4)
         for sid in (1, 2):
             r.addParam(sid)
-        # as the stack's driver does (flightstack/drivers/arm_dynamixel.py): send, sleep in
+        # as the stack's driver does (flightstack/drivers/arm/dynamixel.py): send, sleep in
         # select() until the answer starts, then let the SDK read it. txRxPacket would spin on
         # the port meanwhile and, on a loaded 2-core machine, starve the simulator it waits for.
         assert r.txPacket() == self.dxl.COMM_SUCCESS

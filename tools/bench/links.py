@@ -45,9 +45,9 @@ from flightstack.config.stack import load_stack
 from flightstack.core.bus import InMemoryBus
 from flightstack.core.executive import TaskBus, TaskTiming
 from flightstack.core.msgs import MotorCmd, MotorControl
-from flightstack.drivers import tk3
 from flightstack.drivers.ec_serial import EcLink, encode_command
-from flightstack.drivers.tk3_sequencer import Phase
+from flightstack.drivers.tk3 import protocol as tk3
+from flightstack.drivers.tk3.sequencer import Phase
 from flightstack.model.robot_model import build_model
 from flightstack.tasks.ec_link import EcLinkTask
 from flightstack.tasks.fc_link import FcAckTask, FcLink, FcRxTask, FcTxTask

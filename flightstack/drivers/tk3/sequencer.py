@@ -28,7 +28,7 @@ import enum
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from flightstack.drivers.tk3 import encode_start, encode_stop
+from flightstack.drivers.tk3.protocol import encode_start, encode_stop
 
 
 class Phase(enum.Enum):

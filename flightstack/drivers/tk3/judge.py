@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from . import tk3
+from . import protocol as tk3
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 
-from .arm_dynamixel import rad_s_to_units, units_to_rad_s
+from .dynamixel import rad_s_to_units, units_to_rad_s
 
 ACCEL_RANGE = (0.5, 2.0)  # the servo's true profile acceleration, times the robot file's
 

@@ -29,7 +29,7 @@ import os
 import time
 from dataclasses import dataclass, field
 
-from .arm_dynamixel import ArmConfig, ArmError, ArmReading, DynamixelArm, ServoHealth
+from .dynamixel import ArmConfig, ArmError, ArmReading, DynamixelArm, ServoHealth
 
 START_TIMEOUT_S = 20.0  # the child imports the SDK and pings both servos (three tries each)
 
@@ -125,7 +125,7 @@ class ArmBusProcess:
 
 def _serve(config: ArmConfig, conn) -> None:
     """The child: open the arm, then one cycle per request (the newest of those waiting)."""
-    from ..core.os_thread import name_os_thread
+    from ...core.os_thread import name_os_thread
 
     name_os_thread("arm-bus")
     arm = DynamixelArm(config)

@@ -19,11 +19,11 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from flightstack.drivers import tk3
 from flightstack.drivers.passive_clock import PassiveClock, RateMeter
 from flightstack.drivers.serial_port import SerialPort
-from flightstack.drivers.tk3_judge import JudgeLimits, Tk3Judge
-from flightstack.drivers.tk3_sequencer import LinkState, SequencerConfig, StepOutput, Tk3Sequencer
+from flightstack.drivers.tk3 import protocol as tk3
+from flightstack.drivers.tk3.judge import JudgeLimits, Tk3Judge
+from flightstack.drivers.tk3.sequencer import LinkState, SequencerConfig, StepOutput, Tk3Sequencer
 
 
 @dataclass(frozen=True)
