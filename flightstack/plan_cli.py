@@ -173,7 +173,7 @@ def _shade_contact(ax, k) -> None:
 def _plot_path(plt, plan):
     import numpy as np
 
-    from .planning.kinematics import arm_points_R
+    from .model.planar import arm_points_R
 
     k, pipe = plan.knots, plan.pipe
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 5.5))

@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..model.quat_floats import mat_t_mat, mat_vec
 from .integral import integrate_clamped
 from .params import AttitudeParams
-from .small import mat_t_mat, mat_vec
 
 _ZERO3 = (0.0, 0.0, 0.0)
 

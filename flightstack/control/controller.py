@@ -37,13 +37,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.arm_terms import ArmTerms, ArmTermsCache
+from ..model.quat_floats import cross, cross3, mat_t_mat, mat_t_vec, mat_vec
 from ..model.robot_model import GRAVITY_M_S2, RobotModel
 from .allocator import AllocationOut, Allocator
-from .arm_terms import ArmTerms, ArmTermsCache
 from .attitude import AttitudeLaw
 from .params import ControlParams
 from .position import PositionLaw
-from .small import cross, cross3, mat_t_mat, mat_t_vec, mat_vec
 
 _Z = np.array([0.0, 0.0, 1.0])
 

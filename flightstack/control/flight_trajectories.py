@@ -7,7 +7,7 @@ depending on its configuration (0.5-0.7 m reach). The displaced controller regul
 whole vehicle by that sag, and a sag that changes along a trajectory (the arm moving) is a
 moving target the ~2 rad/s position loop lags behind. The reference tip is therefore the
 nominal *elastic* arm's (:class:`TipModel`): rigid kinematics, plus the static gravity sag
-of the nominal joint stiffness (:func:`~flightstack.control.elastic.
+of the nominal joint stiffness (:func:`~flightstack.model.elastic.
 gravity_tip_deflection_R`), plus a residual measured on the ground (``ee.deflection``, the
 UKF's estimate of the tip's offset from the rigid kinematics, at the motor start) for the
 true arm's stiffness. The sequence's own trajectories use it; :meth:`TipModel.apply` gives
@@ -25,11 +25,11 @@ from dataclasses import replace
 import numpy as np
 
 from ..model.arm import ee_pose_R, ee_pose_W
+from ..model.elastic import gravity_tip_deflection_R
 from ..model.robot_model import RobotModel
 from ..model.so3 import quat_to_rot, rot_from_rpy, rot_to_quat, rpy_from_rot
 from ..reference.generators import MotionLimits, Waypoint, goto, hover, landing
 from ..reference.trajectory import RefPoint, Trajectory
-from .elastic import gravity_tip_deflection_R
 
 
 class TipModel:

@@ -22,12 +22,12 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..core.jit import warm_up
 from ..model.robot_model import GRAVITY_M_S2, RobotModel
 from .allocator import AllocationOut
 from .controller import ControlOut, VehicleRef
 from .kernels import layout as L
 from .kernels.cycle import control_cycle, tip_offset, workspace
-from .kernels.jit import warm_up
 from .params import AttitudeParams, ControlParams, PositionParams
 
 

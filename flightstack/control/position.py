@@ -79,9 +79,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..model.quat_floats import mat_t_vec
 from .integral import dead_zone_rate_z, integrate_clamped
 from .params import PositionParams
-from .small import mat_t_vec, toward3
+from .small import toward3
 
 _ZERO3 = (0.0, 0.0, 0.0)
 _V_EPS2 = 0.002**2  # (m/s)^2: friction regularised below 2 mm/s of planned sliding

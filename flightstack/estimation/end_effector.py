@@ -31,9 +31,9 @@ per arm sample (100-200 Hz) and extrapolated to any time with the joint rates, a
 ``arm_extrapolation_max_s`` (first order: ~30 µm for 1 rad/s over 10 ms).
 
 Cost. Everything here works on 3-vectors and one rotation, where a numpy call costs more
-than the arithmetic: the kinematics (:class:`_ArmKinematics`, the formulas of
-:mod:`flightstack.model.arm` in plain floats, tested equal to it), the correction and the
-1 kHz output are plain Python floats.
+than the arithmetic: the kinematics (:class:`flightstack.model.arm_floats.ArmFloats`, the
+formulas of :mod:`flightstack.model.arm` in plain floats, tested equal to it), the
+correction and the 1 kHz output are plain Python floats.
 """
 
 from __future__ import annotations
@@ -44,11 +44,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config.estimation import EndEffectorConfig
-from ..model import arm
-from ..model.quat_floats import compose, cross, qexp, qlog, qmul
+from ..model.arm_floats import ArmFloats
+from ..model.quat_floats import qexp, qlog, qmul, quat_to_rot_rows
 from ..model.robot_model import RobotModel
 from .health import Flag
-from .quat_batch import quat_to_rot_rows, rot_rows_to_quat
 
 FUSED, GATED, NO_ARM, NO_VEHICLE, INVALID = range(5)
 
@@ -60,62 +59,6 @@ class EeEstimate:
     v_W_E: np.ndarray
     deflection_W: np.ndarray  # R_W_R d_R
     mocap_age_s: float  # inf before the first fused pose
-
-
-class _ArmKinematics:
-    """:func:`~flightstack.model.arm.arm_transforms` and :func:`~flightstack.model.arm.
-    arm_jacobian_R` of the model's arm, in plain floats (the same products, ~10x cheaper
-    than 4x4 numpy matrices at this size)."""
-
-    def __init__(self, model: RobotModel):
-        T = model.T_R_B
-        self.R_R_B = tuple(tuple(r) for r in T[:3, :3].tolist())
-        self.p_R_B = tuple(T[:3, 3].tolist())
-        self.dh = [tuple(row) for row in model.dh.tolist()]  # a, alpha, d, theta offset
-        self.J_AM = tuple(tuple(r) for r in model.J_AM.tolist())
-        self.tool_m = float(model.tool_length_m)
-        self.R_J2_E = tuple(tuple(r) for r in arm.R_J2_E.tolist())
-
-    def joints(self, v_motor: list[float]) -> tuple[float, float]:
-        """``J_AM @ v_motor`` (also for positions, both zero stretched down)."""
-        (a, b), (c, d) = self.J_AM
-        m0, m1 = v_motor
-        return (a * m0 + b * m1, c * m0 + d * m1)
-
-    def tip(self, q_arm, v_arm):
-        """``(p_R_E, q_R_E, twist)``: the tip in R and its velocity relative to R
-        ``[v_E; omega_E] = J_A v_arm`` (in R), as tuples."""
-        R, p = self.R_R_B, self.p_R_B
-        z0, o0 = (R[0][2], R[1][2], R[2][2]), p
-        for i in range(2):
-            a, alpha, d, off = self.dh[i]
-            th = q_arm[i] + off
-            ct, st, ca, sa = math.cos(th), math.sin(th), math.cos(alpha), math.sin(alpha)
-            R, p = compose(
-                R,
-                p,
-                ((ct, -st * ca, st * sa), (st, ct * ca, -ct * sa), (0.0, sa, ca)),
-                (a * ct, a * st, d),
-            )
-            if i == 0:
-                z1, o1 = (R[0][2], R[1][2], R[2][2]), p
-        R, p = compose(R, p, self.R_J2_E, (self.tool_m, 0.0, 0.0))
-        # geometric Jacobian: joint i turns about z of the frame before it
-        w0, w1 = v_arm
-        ex, ey, ez = p
-        u0, u1 = (
-            cross(z0, (ex - o0[0], ey - o0[1], ez - o0[2])),
-            cross(z1, (ex - o1[0], ey - o1[1], ez - o1[2])),
-        )
-        twist = (
-            u0[0] * w0 + u1[0] * w1,
-            u0[1] * w0 + u1[1] * w1,
-            u0[2] * w0 + u1[2] * w1,
-            z0[0] * w0 + z1[0] * w1,
-            z0[1] * w0 + z1[1] * w1,
-            z0[2] * w0 + z1[2] * w1,
-        )
-        return p, rot_rows_to_quat(R), twist
 
 
 class _ArmRing:
@@ -150,7 +93,7 @@ class EndEffectorEstimator:
     def __init__(self, model: RobotModel, cfg: EndEffectorConfig):
         self.model = model
         self.cfg = cfg
-        self._kin = _ArmKinematics(model)
+        self._kin = ArmFloats(model)
         self._arm = _ArmRing(64)
         self.t_arm_s = -math.inf
         # the offsets' filter, per axis in plain floats

@@ -34,8 +34,9 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+from ..model.arm_floats import ArmFloats
+from ..model.quat_floats import qnormalize, quat_to_rot_rows
 from ..model.robot_model import RobotModel
-from .end_effector import _ArmKinematics
 
 
 @dataclass(frozen=True)
@@ -90,7 +91,7 @@ class _TipPosition:
     estimator's plain-float arm kinematics (tested equal to the model)."""
 
     def __init__(self, model: RobotModel):
-        self._kin = _ArmKinematics(model)
+        self._kin = ArmFloats(model)
 
     def __call__(self, q_motor) -> tuple[float, float, float]:
         kin = self._kin
@@ -164,21 +165,10 @@ class EeMocapJudge:
         if abs(h) > self.lim.arm_max_age_s:
             return None
         tx, ty, tz = self.tip((m0 + w0 * h, m1 + w1 * h))
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rotation_rows(vpose.q_W)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = quat_to_rot_rows(qnormalize(vpose.q_W))
         ex, ey, ez = (a - b for a, b in zip(pose.p_W, vpose.p_W, strict=True))
         return math.sqrt(
             (r00 * ex + r10 * ey + r20 * ez - tx) ** 2
             + (r01 * ex + r11 * ey + r21 * ez - ty) ** 2
             + (r02 * ex + r12 * ey + r22 * ez - tz) ** 2
         )
-
-
-def _rotation_rows(q):
-    """The rotation matrix of ``q`` ([w, x, y, z], normalised here), as three row tuples."""
-    n = math.sqrt(sum(c * c for c in q))
-    w, x, y, z = (c / n for c in q)
-    return (
-        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
-    )

@@ -21,9 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
-from ..model.so3 import hat
-from . import layout as L
-from .quat_batch import (
+from ..model.quat_batch import (
     QuatBatch,
     conj_mul_into,
     exp_small_into,
@@ -32,6 +30,8 @@ from .quat_batch import (
     normalize_into,
     rot_into,
 )
+from ..model.so3 import hat
+from . import layout as L
 from .sigma import SigmaPoints
 
 

@@ -51,9 +51,10 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from ..model.quat_batch import HAMILTON, ROTATION, left_matrix
+from ..model.quat_floats import quat_to_rot_rows
 from ..model.robot_model import GRAVITY_M_S2
 from . import layout as L
-from .quat_batch import HAMILTON, ROTATION, left_matrix, quat_to_rot_rows
 
 G_W = np.array([0.0, 0.0, -GRAVITY_M_S2])
 G_W.flags.writeable = False

@@ -36,6 +36,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from ..config.estimation import EstimationConfig
+from ..model.quat_batch import rot_into
 from . import kernels as K
 from . import layout as L
 from .compiled import KernelSteps
@@ -45,7 +46,6 @@ from .late_fusion import carry_linear, replay
 from .noise_scale import NoiseScale
 from .pose_update import PoseUpdater, apply_correction
 from .process import G_W, ImuProcess
-from .quat_batch import rot_into
 from .sigma import NotPositiveDefinite, SigmaPoints
 from .ukf import ErrorStateUkf
 

@@ -76,6 +76,18 @@ def inertia_blocks(model: RobotModel, q_arm: np.ndarray) -> tuple[np.ndarray, np
     return M11, M22
 
 
+def spatial_inertia(mass_kg: float, com_R: np.ndarray, I_R: np.ndarray) -> np.ndarray:
+    """6x6 inertia of a rigid body about O_R, in R, for ``[a_O; domega]`` (``a_O`` the
+    acceleration of O_R in R): ``[[m I, -m hat(c)], [m hat(c), I_R]]``, ``I_R`` about O_R."""
+    C = hat(com_R)
+    M6 = np.zeros((6, 6))
+    M6[:3, :3] = mass_kg * np.eye(3)
+    M6[:3, 3:] = -mass_kg * C
+    M6[3:, :3] = mass_kg * C
+    M6[3:, 3:] = I_R
+    return M6
+
+
 def static_wrench(
     model: RobotModel,
     R_W_R: np.ndarray,

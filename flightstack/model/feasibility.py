@@ -16,14 +16,29 @@ from .dynamics import static_wrench
 from .robot_model import RobotModel
 
 
+def rotor_u(model: RobotModel, wrench: np.ndarray) -> np.ndarray:
+    """Squared propeller speeds ``u = A^-1 wrench`` ((rev/s)^2) without saturation;
+    (..., 6) -> (..., 6)."""
+    return np.asarray(wrench, dtype=float) @ model.A_inv.T
+
+
+def rotor_margins_of_u(model: RobotModel, u: np.ndarray) -> np.ndarray:
+    """Per-rotor margin of squared speeds ``u``, as a fraction of the ``u`` range."""
+    lo, hi = model.u_min_hz2, model.u_max_hz2
+    return np.minimum(u - lo, hi - u) / (hi - lo)
+
+
+def margin_of_u(model: RobotModel, u: np.ndarray) -> np.ndarray:
+    """Smallest rotor margin of squared speeds ``u``; (..., 6) -> (...)."""
+    return rotor_margins_of_u(model, u).min(axis=-1)
+
+
 def rotor_margins(model: RobotModel, wrench: np.ndarray) -> np.ndarray:
     """Per-rotor margin (6,) of ``[f_R; tau_R]``, as a fraction of the ``u`` range.
 
     Broadcasts over leading dimensions ((..., 6) -> (..., 6)), e.g. a whole trajectory.
     """
-    u = np.asarray(wrench, dtype=float) @ model.A_inv.T
-    lo, hi = model.u_min_hz2, model.u_max_hz2
-    return np.minimum(u - lo, hi - u) / (hi - lo)
+    return rotor_margins_of_u(model, rotor_u(model, wrench))
 
 
 def input_margin(model: RobotModel, wrench: np.ndarray) -> np.ndarray | float:

@@ -7,7 +7,7 @@ command is ``flightstack plan`` (:mod:`flightstack.plan_cli`).
 
 - :mod:`.pipe` the surveyed pipe: pipe coordinates, normals, distances;
 - :mod:`.path` the raster on the surface (passes, transitions) and its samples;
-- :mod:`.kinematics` batched planar-arm kinematics, statics, sag (equal to the model's);
+- (kinematics, statics and sag of the arm: :mod:`flightstack.model.planar`, `.elastic`);
 - :mod:`.configuration` configurations exactly perpendicular on a surface point, from the
   three free DoFs (roll about the probe, vehicle pitch, shoulder);
 - :mod:`.collision` the robot as spheres against the pipe and the ground;

@@ -7,10 +7,10 @@ Two things happen here besides concatenation:
   and the contact push (up to ~5 deg per joint with the arm horizontal): uncorrected, the
   probe would tilt by up to ~9 deg. So ``q_arm`` in the file is what the servos must hold,
   ``q_link - K^-1 tau(q_link)`` with ``tau`` the joint torques of gravity and of the expected
-  steady contact force (:func:`.kinematics.motor_side_joints`), and ``dq_arm`` its rate. The
-  desired end-effector pose ``p_W_E``, ``q_W_E`` is the link-side forward kinematics: the
-  nominal robot's, elasticity included (docs/trajectory_format.md: "the nominal robot's
-  forward kinematics of the nominal DoFs").
+  steady contact force (:func:`flightstack.model.elastic.motor_side_joints`), and ``dq_arm``
+  its rate. The desired end-effector pose ``p_W_E``, ``q_W_E`` is the link-side forward
+  kinematics: the nominal robot's, elasticity included (docs/trajectory_format.md: "the
+  nominal robot's forward kinematics of the nominal DoFs").
 - **Interaction frame.** In contact ``z_I`` is the inward normal, ``x_I`` the pipe axis made
   orthogonal to it; elsewhere the identity.
 """
@@ -21,10 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.elastic import motor_side_joints
+from ..model.planar import ArmPlane, arm_gravity_torque
 from ..model.robot_model import RobotModel
 from ..model.so3 import rot_to_quat
 from ..reference.trajectory import Trajectory
-from .kinematics import ArmPlane, arm_gravity_torque, motor_side_joints
 from .timing import Part
 
 

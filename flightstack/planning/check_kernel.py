@@ -17,7 +17,7 @@ import numpy as np
 
 from ..control.kernels import layout as L
 from ..control.kernels.cycle import control_cycle
-from ..control.kernels.jit import kernel, warmer
+from ..core.jit import kernel, warmer
 from . import plant_kernel as PK
 
 # arm law constants (AP): J_AM_inv (4), q_min (2), q_max (2), v_max (2), kp (2), e_max (2)

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.planar import ArmPlane, arm_points_R
 from ..model.robot_model import RobotModel
-from .kinematics import ArmPlane, arm_points_R
 from .pipe import Pipe, signed_distance_local
 
 HUB_RADIUS_M = 0.12

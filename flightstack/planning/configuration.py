@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model.planar import ArmPlane, arm_points_R, probe_angle
 from ..model.so3 import hat
-from .kinematics import ArmPlane, arm_points_R, probe_angle
 from .pipe import Pipe
 
 

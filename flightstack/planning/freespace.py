@@ -19,16 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.feasibility import margin_of_u, rotor_u
+from ..model.planar import ArmPlane, arm_points_R, static_wrench_batch
 from ..model.robot_model import RobotModel
 from ..model.so3 import exp_so3, log_so3
 from .collision import Spheres, arm_spheres_R, spheres_clearance, vehicle_clearance
-from .kinematics import (
-    ArmPlane,
-    arm_points_R,
-    input_margin_of_u,
-    rotor_u,
-    static_wrench_batch,
-)
 from .pipe import Pipe
 
 
@@ -102,7 +97,7 @@ class FreeSpace:
             "link_clearance": link < lim.min_link_clearance_m,
             "probe": probe < lim.probe_clearance_m,
             "joint_limits": np.any((q < lo) | (q > hi), axis=1),
-            "input_margin": input_margin_of_u(m, u) < lim.min_input_margin,
+            "input_margin": margin_of_u(m, u) < lim.min_input_margin,
         }
 
     def valid(self, p, R, q) -> np.ndarray:

@@ -10,8 +10,9 @@ out and the check must see:
   the first-order lag of the robot file, inside ``[w_min, w_max]``;
 - **arm**: the two links on elastic joints (the robot file's nominal stiffness ``k``, a
   damping ratio of :data:`ELASTIC_DAMPING_RATIO`) between the servo side ``J_AM q_motor``
-  and the link side; link dynamics of the planar 2-link chain (links and tool as rods, the
-  servos at the base), driven by gravity and the base's acceleration, the tip force; ideal
+  and the link side; link dynamics of the planar 2-link chain
+  (:class:`flightstack.model.elastic.PlanarLinks`, whose mass matrix and gravity torques the
+  step inlines), driven by gravity and the base's acceleration, the tip force; ideal
   velocity-controlled servos within their speed and acceleration limits;
 - **holder and contact**: the probe slides in the holder against a preloaded spring (robot
   file: preload, stiffness, stroke, then an end stop); below the preload it does not move, so
@@ -28,9 +29,11 @@ import math
 
 import numpy as np
 
-from ..control.arm_terms import arm_terms
+from ..model.arm_terms import arm_terms
+from ..model.dynamics import spatial_inertia
+from ..model.elastic import planar_links
+from ..model.planar import arm_plane
 from ..model.robot_model import GRAVITY_M_S2, RobotModel
-from .kinematics import arm_plane
 from .pipe import Pipe
 
 # [est] the tensegrity bars, printed nodes and the belt (the SITL plant's hardware estimate is
@@ -53,28 +56,12 @@ class NominalPlant:
         self._yB = [float(x) for x in ap.y_B]
         self._b = [float(x) for x in ap.base_R]
         self._off = (float(ap.off_rad[0]), float(ap.off_rad[1]))
-        self.a1, self.a2, self.lt = ap.a1_m, ap.a2_m, ap.tool_m
-        m1, m2, mt = (float(x) for x in ap.masses_kg[2:])
-        r1, r2 = (float(x) for x in ap.com_ratio)
-        # link 1 rod; body 2 = link 2 rod + tool rod, about joint 2
-        self.m1, self.lc1 = m1, r1 * self.a1
-        self.I1 = m1 * self.a1**2 / 12.0
-        self.M2 = m2 + mt
-        self.lc2 = (m2 * r2 * self.a2 + mt * (self.a2 + 0.5 * self.lt)) / self.M2
-        self.I2 = (
-            m2 * self.a2**2 / 12.0
-            + m2 * (r2 * self.a2 - self.lc2) ** 2
-            + mt * self.lt**2 / 12.0
-            + mt * (self.a2 + 0.5 * self.lt - self.lc2) ** 2
-        )
-        self.k = [float(x) for x in model.k_joint_nm_per_rad]
-        # damping from the inertia each joint drives at the stretched arm
-        I_j1 = self.I1 + m1 * self.lc1**2 + self.I2 + self.M2 * (self.a1 + self.lc2) ** 2
-        I_j2 = self.I2 + self.M2 * self.lc2**2
-        self.d = [
-            2.0 * ELASTIC_DAMPING_RATIO * math.sqrt(self.k[0] * I_j1),
-            2.0 * ELASTIC_DAMPING_RATIO * math.sqrt(self.k[1] * I_j2),
-        ]
+        # the elastic links (link 1 rod; body 2 = link 2 rod + tool rod, about joint 2)
+        links = planar_links(model, ELASTIC_DAMPING_RATIO)
+        self.a1, self.a2, self.lt = links.a1, links.a2, links.tool
+        self.m1, self.lc1, self.I1 = links.m1, links.lc1, links.I1
+        self.M2, self.lc2, self.I2 = links.M2, links.lc2, links.I2
+        self.k, self.d = list(links.k), list(links.d)
         self.J_AM = [[float(x) for x in row] for row in model.J_AM]
         self.mass = float(model.total_mass_kg)
         self._A = np.array(model.A)
@@ -126,14 +113,7 @@ class NominalPlant:
             return
         t = arm_terms(self.m, np.array(q))
         c = t.com_R_m
-        m = self.mass
-        C = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
-        M6 = np.zeros((6, 6))
-        M6[:3, :3] = m * np.eye(3)
-        M6[:3, 3:] = -m * C
-        M6[3:, :3] = m * C
-        M6[3:, 3:] = t.M22_R
-        self._Minv = np.linalg.inv(M6)
+        self._Minv = np.linalg.inv(spatial_inertia(self.mass, c, t.M22_R))
         self._c = [float(x) for x in c]
         self._I = [[float(x) for x in row] for row in t.M22_R]
         self._rigid_q = (q[0], q[1])

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..control.params import control_params
+from ..model.planar import ArmPlane, arm_plane
 from ..model.robot_model import RobotModel
 from ..model.so3 import rot_from_rpy
 from ..reference.generators import MotionLimits
@@ -40,7 +41,6 @@ from .collision import vehicle_spheres
 from .configuration import level_frame
 from .errors import PlanningError, Where
 from .freespace import Config, FreeSpace, FreeSpaceLimits, RrtSettings, plan_free, why_blocked
-from .kinematics import ArmPlane, arm_plane
 from .parallel import Background
 from .path import PathSamples, raster, sample_path
 from .pipe import Pipe

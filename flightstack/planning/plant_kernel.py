@@ -17,8 +17,8 @@ import numba
 import numpy as np
 
 from ..control.kernels import layout as CL
-from ..control.kernels.jit import kernel, warmer
 from ..control.kernels.laws import arm_terms_into
+from ..core.jit import kernel, warmer
 from ..model.robot_model import GRAVITY_M_S2
 from .nominal_plant import (
     CONTACT_DAMPING_N_S_PER_M,

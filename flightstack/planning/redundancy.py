@@ -6,7 +6,7 @@ all exactly perpendicular. Each candidate is checked against the hard constraint
 
 - joints inside their limits with a margin, both link side and servo side (the servos hold
   the link against gravity and the contact through the elastic joints, see
-  :func:`.kinematics.motor_side_joints`);
+  :func:`flightstack.model.elastic.motor_side_joints`);
 - propeller speeds: input margin of the quasi-static wrench (weight at the configuration, the
   planned contact force along the normal, sliding friction against the motion) at least
   ``min_input_margin``;
@@ -34,6 +34,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.elastic import motor_side_joints
+from ..model.feasibility import margin_of_u, rotor_u
+from ..model.planar import (
+    ArmPlane,
+    arm_gravity_torque,
+    arm_points_R,
+    manipulability,
+    static_wrench_batch,
+)
 from ..model.robot_model import RobotModel
 from .collision import (
     Spheres,
@@ -44,16 +53,6 @@ from .collision import (
 )
 from .configuration import configurations, pitch_for_frozen_arm
 from .errors import PlanningError, Where
-from .kinematics import (
-    ArmPlane,
-    arm_gravity_torque,
-    arm_points_R,
-    input_margin_of_u,
-    manipulability,
-    motor_side_joints,
-    rotor_u,
-    static_wrench_batch,
-)
 from .path import PathSamples
 from .pipe import Pipe
 
@@ -173,9 +172,9 @@ def evaluate(
     f_marg = tip_forces_W(scene, samples, loads.f_margin_n)[:, None, None, None]
     f_exp = (-loads.f_expected_n[:, None] * samples.n_in_W)[:, None, None, None]
     u = rotor_u(m, static_wrench_batch(m, ap, R, q, f_marg, pts))
-    margin = input_margin_of_u(m, u)
+    margin = margin_of_u(m, u)
     if loads.unloaded is not None and loads.unloaded.any():
-        free = input_margin_of_u(m, rotor_u(m, static_wrench_batch(m, ap, R, q, None, pts)))
+        free = margin_of_u(m, rotor_u(m, static_wrench_batch(m, ap, R, q, None, pts)))
         margin = np.where(loads.unloaded[:, None, None, None], np.minimum(margin, free), margin)
     q_motor = motor_side_joints(m, q, arm_gravity_torque(ap, R, q, f_exp, pts))
     lo, hi = m.q_min_rad + req.joint_margin_rad, m.q_max_rad - req.joint_margin_rad

@@ -16,13 +16,13 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from ..model.arm import ee_pose_W
+from ..model.planar import ArmPlane, arm_points_R
 from ..model.robot_model import RobotModel
 from ..model.so3 import quat_to_rot, rot_to_quat
 from ..reference.generators import MotionLimits, Waypoint, goto
 from ..reference.trajectory import Trajectory
 from .configuration import configurations, pitch_for_frozen_arm
 from .freespace import Config
-from .kinematics import ArmPlane, arm_points_R
 from .path import PathSamples, Piece, samples_at
 from .pipe import Pipe
 from .redundancy import Resolution

@@ -17,17 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.feasibility import margin_of_u, rotor_u
+from ..model.planar import arm_points_R, inertia_R, static_wrench_batch
 from ..reference.generators import MotionLimits
 from ..reference.trajectory import Trajectory
 from .assemble import Knots
 from .collision import arm_spheres_R, spheres_clearance, vehicle_clearance
-from .kinematics import (
-    arm_points_R,
-    inertia_R,
-    input_margin_of_u,
-    rotor_u,
-    static_wrench_batch,
-)
 from .redundancy import Requirements, Scene
 
 EXACT_BELOW_M = 0.5  # clearances are exact below this (a lower bound above: see collision)
@@ -66,12 +61,10 @@ def knot_figures(
     )
     # the contact force lies between none and the planned one: both ends (concave margin)
     margin = np.minimum(
-        input_margin_of_u(
+        margin_of_u(
             m, rotor_u(m, static_wrench_batch(m, ap, k.R, k.q_link, f_tip_margin_W, pts) + dyn)
         ),
-        input_margin_of_u(
-            m, rotor_u(m, static_wrench_batch(m, ap, k.R, k.q_link, None, pts) + dyn)
-        ),
+        margin_of_u(m, rotor_u(m, static_wrench_batch(m, ap, k.R, k.q_link, None, pts) + dyn)),
     )
     clear, _, ground = vehicle_clearance(
         scene.pipe, scene.ground_z_m, scene.spheres, k.p, k.R, exact_below_m=EXACT_BELOW_M

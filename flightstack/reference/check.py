@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.arm_terms import arm_mass_terms_batch
+from ..model.arm_terms import arm_mass_terms_batch
 from ..model.feasibility import input_margin
 from ..model.robot_model import GRAVITY_M_S2, RobotModel
 from ..model.so3 import quat_to_rot

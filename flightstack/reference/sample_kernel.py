@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-from ..control.kernels.jit import kernel, warmer
+from ..core.jit import kernel, warmer
 
 RATES_COLS = (5, 19)  # v_W_R, dq_arm, a_W_R, omega_R, domega_R in the packed row
 QUATS_COL = 22  # q_W_R, q_W_E, q_W_I, four columns each

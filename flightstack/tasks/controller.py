@@ -70,10 +70,10 @@ from ..control.kernel_controller import KernelController
 from ..control.kernels import layout as K
 from ..control.motor_slew import MotorSlew
 from ..control.params import ControlParams, control_params, mocap_only_params
-from ..control.small import rot_from_quat
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ArmState, EePose, Event, MotorCmd, Reference, State, Wrench
 from ..estimation.health import Flag
+from ..model.quat_floats import rot_from_quat
 from ..model.robot_model import RobotModel
 
 STATE_STALE, REF_STALE, EE_STALE, ARM_STALE = 1, 2, 4, 8

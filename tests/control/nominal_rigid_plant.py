@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from flightstack.control.arm_terms import arm_terms
-from flightstack.control.small import cross3
 from flightstack.core.executive import Task, TaskTiming
 from flightstack.core.msgs import ArmCmd, ArmState, EePose, MotorCmd, State
 from flightstack.model.allocation import hover_speeds
+from flightstack.model.arm_terms import arm_terms
+from flightstack.model.quat_floats import cross3
 from flightstack.model.robot_model import GRAVITY_M_S2, RobotModel
 from flightstack.model.so3 import exp_so3, hat
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flightstack.control.arm_terms import arm_terms
 from flightstack.control.attitude import AttitudeLaw
-from flightstack.control.small import rot_from_quat
+from flightstack.model.arm_terms import arm_terms
 from flightstack.model.dynamics import gravity_terms
+from flightstack.model.quat_floats import rot_from_quat
 from flightstack.model.so3 import exp_so3, quat_to_rot, rot_from_rpy
 
 Z3 = np.zeros(3)

@@ -8,9 +8,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from flightstack.control.arm_terms import arm_terms
 from flightstack.control.controller import VehicleController, VehicleRef
 from flightstack.model.arm import ee_pose_W
+from flightstack.model.arm_terms import arm_terms
 from flightstack.model.robot_model import GRAVITY_M_S2
 
 Z3 = np.zeros(3)

@@ -11,12 +11,8 @@ import itertools
 import numpy as np
 import pytest
 
-from flightstack.control.elastic import (
-    ee_compliance_R,
-    max_real_part,
-    softest_tip_stiffness,
-    two_mass_matrix,
-)
+from flightstack.control.elastic import max_real_part, two_mass_matrix
+from flightstack.model.elastic import ee_compliance_R, softest_tip_stiffness
 
 M_VEHICLE, M_TIP = 2.05, 0.2  # kg: the OTHex without, and the holder + probe (nominal model)
 K = 26.7  # N/m, the softest tip stiffness of the nominal arm (test below)

@@ -7,7 +7,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from flightstack.control.elastic import gravity_tip_deflection_R
 from flightstack.control.flight_sequence import (
     Command,
     FlightInputs,
@@ -18,6 +17,7 @@ from flightstack.control.flight_sequence import (
 )
 from flightstack.control.flight_trajectories import FlightTrajectories, TipModel
 from flightstack.model.arm import ee_pose_W
+from flightstack.model.elastic import gravity_tip_deflection_R
 from flightstack.model.so3 import quat_to_rot, rot_from_rpy, rot_to_quat
 from flightstack.reference import generators as gen
 from flightstack.reference.trajectory import TrajectoryError

@@ -28,7 +28,6 @@ from nominal_rigid_plant import NominalPlant
 
 from flightstack.control import VehicleController, VehicleRef
 from flightstack.control.allocator import Allocator
-from flightstack.control.arm_terms import arm_terms
 from flightstack.control.kernel_controller import KernelController
 from flightstack.control.kernels import is_warm
 from flightstack.control.kernels import layout as L
@@ -38,6 +37,7 @@ from flightstack.core.bus import InMemoryBus
 from flightstack.core.executive import TaskBus, TaskTiming
 from flightstack.core.msgs import ArmState, EePose, MotorCmd, Reference, State, Wrench
 from flightstack.model.arm import ee_pose_W
+from flightstack.model.arm_terms import arm_terms
 from flightstack.model.dynamics import static_wrench
 from flightstack.model.so3 import exp_so3, rot_to_quat
 from flightstack.tasks.controller import ControllerTask

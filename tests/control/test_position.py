@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from flightstack.control.allocator import Allocator
-from flightstack.control.arm_terms import arm_terms
 from flightstack.control.attitude import AttitudeLaw
 from flightstack.control.integral import dead_zone_rate
 from flightstack.control.position import PositionLaw
 from flightstack.model.allocation import wrench_from_speeds
+from flightstack.model.arm_terms import arm_terms
 from flightstack.model.dynamics import static_wrench
 from flightstack.model.robot_model import GRAVITY_M_S2
 from flightstack.model.so3 import exp_so3, rot_from_rpy

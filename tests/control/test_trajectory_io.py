@@ -208,7 +208,7 @@ def test_malformed_arrays_are_refused():
 def test_a_trajectory_read_from_a_file_samples_in_the_compiled_kernel(tmp_path, traj):
     # A file's columns came back strided (Fortran order) and the compiled sampler, built for
     # C arrays, refused them: a mission's plan_file failed the reference player at every tick.
-    from flightstack.control.kernels import jit
+    from flightstack.core import jit
     from flightstack.reference.sample_kernel import sample_packed
 
     jit.warm_up()  # as the daemon: compiled for its signatures, no compilation after

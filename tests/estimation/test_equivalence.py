@@ -141,12 +141,12 @@ def test_outputs_equal_the_reference_to_rounding(reference, late_fusion, kernel)
 
 def test_plain_float_arm_kinematics_equal_the_model():
     """The estimator's own forward kinematics and Jacobian are the model's, to rounding."""
-    from flightstack.estimation.end_effector import _ArmKinematics
-    from flightstack.estimation.quat_batch import rot_to_quat_into
     from flightstack.model import arm
+    from flightstack.model.arm_floats import ArmFloats
+    from flightstack.model.quat_batch import rot_to_quat_into
 
     model = build_model(load_robot(ROOT / "config" / "robot" / "othex.yaml"))
-    kin = _ArmKinematics(model)
+    kin = ArmFloats(model)
     rng = np.random.default_rng(5)
     for _ in range(50):
         q_m, v_m = rng.uniform(-3, 3, 2), rng.uniform(-2, 2, 2)

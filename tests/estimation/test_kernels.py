@@ -8,7 +8,10 @@ from filterpy.kalman import MerweScaledSigmaPoints, unscented_transform
 
 from flightstack.estimation import layout as L
 from flightstack.estimation.process import G_W, ImuProcess
-from flightstack.estimation.quat_batch import (
+from flightstack.estimation.sigma import NotPositiveDefinite, SigmaPoints
+from flightstack.estimation.ukf import ErrorStateUkf
+from flightstack.model import so3
+from flightstack.model.quat_batch import (
     QuatBatch,
     conj_mul_into,
     exp_small_into,
@@ -17,9 +20,6 @@ from flightstack.estimation.quat_batch import (
     normalize_into,
     rot_into,
 )
-from flightstack.estimation.sigma import NotPositiveDefinite, SigmaPoints
-from flightstack.estimation.ukf import ErrorStateUkf
-from flightstack.model import so3
 
 
 @pytest.fixture

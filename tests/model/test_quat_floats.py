@@ -53,3 +53,41 @@ def test_compose_chains_rigid_transforms(rng):
         R, p = qf.compose(R1.tolist(), p1.tolist(), R2.tolist(), p2.tolist())
         np.testing.assert_allclose(R, R1 @ R2, atol=1e-14)
         np.testing.assert_allclose(p, R1 @ p2 + p1, atol=1e-14)
+
+
+def test_the_other_float_helpers_match_so3(rng):
+    for p, q, v in zip(_unit(rng, 200), _unit(rng, 200), rng.normal(size=(200, 3)), strict=True):
+        Rp, Rq = so3.quat_to_rot(p), so3.quat_to_rot(q)
+        rows = qf.quat_to_rot_rows(p)
+        np.testing.assert_allclose(rows, Rp, atol=1e-15)
+        np.testing.assert_allclose(qf.mat_t_vec(rows, v), Rp.T @ v, atol=1e-14)
+        np.testing.assert_allclose(qf.mat_t_mat(rows, Rq.tolist()), Rp.T @ Rq, atol=1e-14)
+        np.testing.assert_allclose(
+            qf.qconj_mul(p, q), so3.quat_mul(so3.quat_conj(p), q), atol=1e-15
+        )
+        np.testing.assert_allclose(qf.qcanonical(-2.0 * p), so3.quat_normalize(p), atol=1e-15)
+        np.testing.assert_allclose(qf.rot_rows_to_quat(rows), so3.rot_to_quat(Rp), atol=1e-15)
+        np.testing.assert_allclose(qf.rot_from_quat(1.001 * p), Rp, atol=1e-15)
+        np.testing.assert_allclose(qf.cross3(v, p[1:]), np.cross(v, p[1:]), atol=1e-15)
+
+
+def test_rotations_near_half_turns_convert_both_ways():
+    for axis in np.eye(3):
+        R = so3.exp_so3(axis * (np.pi - 1e-9))
+        q = qf.rot_rows_to_quat(R.tolist())
+        assert q[0] >= 0.0
+        np.testing.assert_allclose(qf.quat_to_rot_rows(q), R, atol=1e-14)
+
+
+def test_the_in_place_single_quaternions_are_the_float_helpers_bit_for_bit(rng):
+    from flightstack.model import quat_batch as qb
+
+    for p, q, phi in zip(_unit(rng, 100), _unit(rng, 100), rng.normal(size=(100, 3)), strict=True):
+        assert qb.rot_into(p, np.empty((3, 3))).tolist() == [
+            list(r) for r in qf.quat_to_rot_rows(p)
+        ]
+        assert tuple(qb.mul_into(p, q, np.empty(4))) == qf.qmul(p, q)
+        assert tuple(qb.conj_mul_into(p, q, np.empty(4))) == qf.qconj_mul(p, q)
+        assert tuple(qb.exp_small_into(phi, np.empty(4))) == qf.qexp(*phi)
+        assert tuple(qb.log_into(p, np.empty(3))) == qf.qlog(p)
+        assert tuple(qb.normalize_into(-3.0 * p)) == qf.qcanonical(-3.0 * p)

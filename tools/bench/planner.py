@@ -37,14 +37,11 @@ from flightstack.config.mission import load_mission
 from flightstack.config.robot import load_robot
 from flightstack.control.params import control_params
 from flightstack.model.arm import ee_pose_W
+from flightstack.model.elastic import motor_side_joints
+from flightstack.model.planar import arm_gravity_torque, arm_plane
 from flightstack.model.robot_model import build_model
 from flightstack.model.so3 import rot_to_quat
 from flightstack.planning import check as chk
-from flightstack.planning.kinematics import (
-    arm_gravity_torque,
-    arm_plane,
-    motor_side_joints,
-)
 from flightstack.planning.pipe import Pipe
 from flightstack.planning.planner import Planner
 from flightstack.reference.trajectory import Trajectory

@@ -36,9 +36,9 @@ from _common import calib_us, pct, report
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from flightstack.config.estimation import load_estimation_file
-from flightstack.estimation.quat_batch import exp_small_into, mul_into, rot_into
 from flightstack.estimation.vehicle import FUSED, VehicleEstimator
 from flightstack.model import so3
+from flightstack.model.quat_batch import exp_small_into, mul_into, rot_into
 
 G_W = np.array([0.0, 0.0, -9.80665])
 GYRO = np.array([0.1, -0.2, 0.3])

@@ -9,6 +9,6 @@
 with the interface of :class:`flightstack.control.VehicleController` (the reference).
 """
 
-from .jit import is_warm, warm_up
+from ...core.jit import is_warm, warm_up
 
 __all__ = ["is_warm", "warm_up"]

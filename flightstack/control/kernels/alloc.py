@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from .jit import kernel
+from ...core.jit import kernel
 from .layout import (
     O_ACHIEVED,
     O_N_LIMIT,

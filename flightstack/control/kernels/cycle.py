@@ -5,7 +5,7 @@ arrays of :mod:`.layout`.
 :func:`control_cycle` reads the inputs ``X``, updates the memory ``S`` and writes ``O``; the
 order inside a cycle is the reference's (arm terms, attitude, position, the observer's tip
 moment, the rigid-body feed-forward, allocation, integrals, observer). Rotations arrive as
-matrices or as quaternions (converted as :func:`flightstack.control.small.rot_from_quat`).
+matrices or as quaternions (converted as :func:`flightstack.model.quat_floats.rot_from_quat`).
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ...core.jit import kernel, warmer
 from .alloc import allocate
-from .jit import kernel, warmer
 from .laws import (
     arm_terms_get,
     arm_terms_into,
@@ -93,7 +93,7 @@ from .layout import (
 @kernel
 def rotation(X, at, quat):
     """The rotation at ``X[at]``: 9 row-major values, or (``quat``) a quaternion converted as
-    :func:`~flightstack.control.small.rot_from_quat`."""
+    :func:`~flightstack.model.quat_floats.rot_from_quat`."""
     if not quat:
         return (
             X[at], X[at + 1], X[at + 2], X[at + 3], X[at + 4],

@@ -2,7 +2,7 @@
 
 The same equations, clamps, limits and order of operations as the Python-float laws of
 :mod:`flightstack.control.attitude`, :mod:`~flightstack.control.position`,
-:mod:`~flightstack.control.integral` and :mod:`~flightstack.control.arm_terms` (the tested
+:mod:`~flightstack.control.integral` and :mod:`~flightstack.model.arm_terms` (the tested
 reference; tests/control/test_kernels.py runs both side by side). Vectors are float tuples
 or slices of the state array ``S``; nothing here allocates. ``_pmax``/``_pmin`` are Python's
 ``max``/``min`` on two floats (the first argument wins ties and NaNs).
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from .jit import kernel
+from ...core.jit import kernel
 from .layout import (
     ARM_COM,
     ARM_JV,
@@ -126,7 +126,7 @@ def _mix_row(P, k, o):
 
 @kernel
 def arm_terms_into(P, S, base, q0, q1, T1, T2):
-    """The arm terms of :func:`flightstack.control.arm_terms.arm_terms` at ``(q0, q1)`` into
+    """The arm terms of :func:`flightstack.model.arm_terms.arm_terms` at ``(q0, q1)`` into
     the block of ``S`` at ``base``; ``T1``, ``T2`` scratch (16 each)."""
     TB = P[P_T_R_B : P_T_R_B + 16]
     _dh_times(TB, P[P_DH], P[P_DH + 1], P[P_DH + 2], q0 + P[P_DH + 3], T1)

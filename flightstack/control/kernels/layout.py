@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...model.arm_terms import Q_TOL_RAD, mass_constants
 from ...model.robot_model import GRAVITY_M_S2
-from ..arm_terms import Q_TOL_RAD, _constants
 from ..params import ControlParams
 
 
@@ -189,7 +189,7 @@ def pack_params(model, params: ControlParams, out: np.ndarray | None = None) -> 
     put(P_T_R_B, model.T_R_B)
     put(P_DH, model.dh)
     P[P_TOOL_L] = model.tool_length_m
-    mix, mpt, c_rod, J_R = _constants(model)
+    mix, mpt, c_rod, J_R = mass_constants(model)
     put(P_MIX, mix)
     put(P_MPT, mpt)
     put(P_CROD, c_rod)

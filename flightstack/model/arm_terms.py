@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.arm import arm_transforms, arm_transforms_batch
-from ..model.robot_model import GRAVITY_M_S2, RobotModel
-from .small import cross3
+from .arm import arm_transforms, arm_transforms_batch
+from .quat_floats import cross3
+from .robot_model import GRAVITY_M_S2, RobotModel
 
 _EYE3 = np.eye(3)
 Q_TOL_RAD = 1e-4  # 0.07 mm at the 0.67 m reach: far below any sensor's resolution
@@ -59,7 +59,7 @@ class ArmTerms:
 
 
 @functools.lru_cache(maxsize=8)
-def _constants(model: RobotModel) -> tuple[np.ndarray, ...]:
+def mass_constants(model: RobotModel) -> tuple[np.ndarray, ...]:
     """Per-model constants: masses, the map from frame origins to point masses, rod terms."""
     r1, r2 = model.link_com_ratio
     # point masses (servos, link 1, link 2, tool) from the origins of B, J1, J2, E
@@ -87,7 +87,7 @@ def _constants(model: RobotModel) -> tuple[np.ndarray, ...]:
 
 def arm_terms(model: RobotModel, q_arm: np.ndarray) -> ArmTerms:
     q = np.array(q_arm, dtype=float)
-    mix, m, c_rod, J_R = _constants(model)
+    mix, m, c_rod, J_R = mass_constants(model)
     T_R_B, T_R_J1, T_R_J2, T_R_E = arm_transforms(model, q)
     origins = np.array([T_R_B[:3, 3], T_R_J1[:3, 3], T_R_J2[:3, 3], T_R_E[:3, 3]])
     p = mix @ origins  # the point masses except the airframe (which sits at O_R)
@@ -121,7 +121,7 @@ def arm_terms(model: RobotModel, q_arm: np.ndarray) -> ArmTerms:
 def arm_mass_terms_batch(model: RobotModel, q_arm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The ``com_R_m`` (N, 3) and ``M22_R`` (N, 3, 3) of :func:`arm_terms` for ``N``
     configurations ``q_arm`` (N, 2) at once (the same sums, batched)."""
-    mix, m, c_rod, J_R = _constants(model)
+    mix, m, c_rod, J_R = mass_constants(model)
     T_R_B, T_R_J1, T_R_J2, T_R_E = arm_transforms_batch(model, q_arm)
     origins = np.stack([T_R_B[:, :3, 3], T_R_J1[:, :3, 3], T_R_J2[:, :3, 3], T_R_E[:, :3, 3]], 1)
     p = np.einsum("kj,njc->nkc", mix, origins)  # (N, 4, 3) point masses

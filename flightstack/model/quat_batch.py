@@ -1,19 +1,26 @@
-"""Batched quaternion kernels for the sigma points, writing into preallocated arrays, and a
-few single-quaternion helpers in plain floats for the nominal state.
+"""Batched quaternion operations writing into preallocated arrays (the UKF's sigma points),
+and single quaternions written into numpy arrays (the formulas of :mod:`.quat_floats`).
 
-Same convention as ``flightstack/model/so3.py`` (``[w, x, y, z]``, Hamilton). Why not use
-so3.py directly: its general functions allocate and cost 20-30 µs each on 31 points on the
-target machines, which is the whole budget of a 1 kHz prediction. Here each operation is two
-or three numpy calls: a Hamilton product and a rotation matrix are bilinear/quadratic in the
-components, so they are one outer product followed by one matrix product with a constant
-"structure" tensor.
+Same convention as :mod:`.so3` (``[w, x, y, z]``, Hamilton), the reference these are tested
+against (``tests/estimation/test_kernels.py``). Why not use so3.py directly: its general
+functions allocate and cost 20-30 µs each on 31 points on the target machines, which is the
+whole budget of a 1 kHz prediction. Here each operation is two or three numpy calls: a
+Hamilton product and a rotation matrix are bilinear/quadratic in the components, so they are
+one outer product followed by one matrix product with a constant "structure" tensor.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
+
+from .quat_floats import (
+    qcanonical,
+    qconj_mul,
+    qexp,
+    qlog,
+    qmul,
+    rot_rows_to_quat,
+)
 
 _EPS_NORM = 1e-12  # below this the vector part is treated as zero (error < 1e-12 rad)
 
@@ -149,42 +156,31 @@ def left_matrix(q: np.ndarray, out: np.ndarray) -> np.ndarray:
     return out
 
 
-# ---- one quaternion in plain floats: numpy's per-call overhead dominates at this size ----
+# ---- one quaternion into a numpy array: the formulas of :mod:`.quat_floats` ----------------
 
 
 def mul_into(p: np.ndarray, q: np.ndarray, out: np.ndarray) -> np.ndarray:
     """``out = p * q`` for single quaternions (out may alias p or q)."""
-    pw, px, py, pz = p.tolist()
-    qw, qx, qy, qz = q.tolist()
-    out[0] = pw * qw - px * qx - py * qy - pz * qz
-    out[1] = pw * qx + px * qw + py * qz - pz * qy
-    out[2] = pw * qy - px * qz + py * qw + pz * qx
-    out[3] = pw * qz + px * qy - py * qx + pz * qw
+    out[0], out[1], out[2], out[3] = qmul(p.tolist(), q.tolist())
     return out
 
 
 def exp_small_into(phi: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Unit quaternion of a rotation vector (any angle), in plain floats."""
-    x, y, z = phi.tolist()
-    th = math.sqrt(x * x + y * y + z * z)
-    s = math.sin(0.5 * th) / th if th > 1e-9 else 0.5 - th * th / 48.0
-    out[0] = math.cos(0.5 * th)
-    out[1], out[2], out[3] = s * x, s * y, s * z
+    """Unit quaternion of a rotation vector (any angle)."""
+    out[0], out[1], out[2], out[3] = qexp(*phi.tolist())
     return out
 
 
 def normalize_into(q: np.ndarray) -> np.ndarray:
     """Normalise in place and pick ``w >= 0`` (the canonical sign)."""
-    w, x, y, z = q.tolist()
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if w < 0.0:
-        n = -n
-    q[0], q[1], q[2], q[3] = w / n, x / n, y / n, z / n
+    q[0], q[1], q[2], q[3] = qcanonical(q.tolist())
     return q
 
 
 def rot_into(q: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Rotation matrix of one unit quaternion into ``out`` (3, 3)."""
+    """Rotation matrix of one unit quaternion into ``out`` (3, 3): the formulas of
+    :func:`.quat_floats.quat_to_rot_rows` written element by element (through its tuple of
+    rows this costs 0.6 us more); the tests check both give the same bits."""
     w, x, y, z = q.tolist()
     out[0, 0] = 1 - 2 * (y * y + z * z)
     out[0, 1] = 2 * (x * y - w * z)
@@ -200,60 +196,17 @@ def rot_into(q: np.ndarray, out: np.ndarray) -> np.ndarray:
 
 def log_into(q: np.ndarray, out: np.ndarray) -> np.ndarray:
     """Rotation vector (angle in [0, pi]) of one unit quaternion; ``q`` and ``-q`` agree."""
-    w, x, y, z = q.tolist()
-    if w < 0.0:
-        w, x, y, z = -w, -x, -y, -z
-    n = math.sqrt(x * x + y * y + z * z)
-    k = 2.0 * math.atan2(n, w) / n if n > 1e-12 else 2.0 / max(w, 1e-300)
-    out[0], out[1], out[2] = k * x, k * y, k * z
+    out[0], out[1], out[2] = qlog(q.tolist())
     return out
 
 
 def conj_mul_into(p: np.ndarray, q: np.ndarray, out: np.ndarray) -> np.ndarray:
     """``out = conj(p) * q`` for single quaternions: the rotation from p to q, in p's frame."""
-    pw, px, py, pz = p.tolist()
-    qw, qx, qy, qz = q.tolist()
-    out[0] = pw * qw + px * qx + py * qy + pz * qz
-    out[1] = pw * qx - px * qw - py * qz + pz * qy
-    out[2] = pw * qy + px * qz - py * qw - pz * qx
-    out[3] = pw * qz - px * qy + py * qx - pz * qw
+    out[0], out[1], out[2], out[3] = qconj_mul(p.tolist(), q.tolist())
     return out
 
 
 def rot_to_quat_into(R: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Unit quaternion (``w >= 0``) of one rotation matrix, Shepperd's method in plain floats
-    (as ``so3.rot_to_quat``: the largest squared component is the pivot)."""
+    """Unit quaternion (``w >= 0``) of one rotation matrix (Shepperd, as ``so3.rot_to_quat``)."""
     out[0], out[1], out[2], out[3] = rot_rows_to_quat(R.tolist())
     return out
-
-
-def quat_to_rot_rows(q) -> tuple[tuple[float, float, float], ...]:
-    """:func:`rot_into` of a quaternion of plain floats, as three rows of plain floats."""
-    w, x, y, z = q
-    return (
-        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
-    )
-
-
-def rot_rows_to_quat(R) -> tuple[float, float, float, float]:
-    """:func:`rot_to_quat_into` of a rotation given as three rows of plain floats."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
-    tr = r00 + r11 + r22
-    k = max(range(4), key=(tr, r00, r11, r22).__getitem__)
-    pivot = (tr, r00, r11, r22)[k]
-    s = 2.0 * math.sqrt(max(1.0 + 2.0 * pivot - tr, 1e-300))  # 4 * |pivot component|
-    if k == 0:
-        q = (0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s)
-    elif k == 1:
-        q = ((r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s)
-    elif k == 2:
-        q = ((r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s)
-    else:
-        q = ((r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s)
-    w, x, y, z = q  # normalised, w >= 0 (as normalize_into)
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if w < 0.0:
-        n = -n
-    return (w / n, x / n, y / n, z / n)

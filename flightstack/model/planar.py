@@ -1,9 +1,9 @@
-"""Vectorised kinematics and statics of the whole robot for the planner (pure numpy).
+"""Batch fast path of the arm's kinematics and statics, for a planar arm (pure numpy).
 
-The model's own functions (:mod:`flightstack.model.arm`, :mod:`~flightstack.model.dynamics`)
-work on one configuration; the planner evaluates ~10^5 candidate configurations at once, so
-this module restates the same formulas for stacks of them (leading dimensions broadcast). The
-tests check equality with the model's functions.
+The reference functions (:mod:`.arm`, :mod:`.dynamics`) work on one configuration through
+4x4 transforms; the planner evaluates ~10^5 candidate configurations at once, so this module
+restates the same formulas for stacks of them in the arm's plane (leading dimensions
+broadcast). ``tests/model/test_planar.py`` checks equality with the reference functions.
 
 The arm is planar (standard DH with ``alpha = d = 0``, checked by :func:`arm_plane`): in the
 base frame B, link i points along ``cos(phi_i) x_B + sin(phi_i) y_B`` with the absolute angles
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.robot_model import GRAVITY_M_S2, RobotModel
+from .robot_model import GRAVITY_M_S2, RobotModel
 
 _Z = np.array([0.0, 0.0, 1.0])
 
@@ -136,17 +136,6 @@ def static_wrench_batch(
     return np.concatenate([np.broadcast_to(f_R, tau_R.shape), tau_R], axis=-1)
 
 
-def rotor_u(model: RobotModel, wrench: np.ndarray) -> np.ndarray:
-    """Squared propeller speeds ``u = A^-1 wrench`` ((rev/s)^2), (..., 6) -> (..., 6)."""
-    return np.asarray(wrench, dtype=float) @ model.A_inv.T
-
-
-def input_margin_of_u(model: RobotModel, u: np.ndarray) -> np.ndarray:
-    """Smallest rotor margin (fraction of the ``u`` range, as model.feasibility)."""
-    lo, hi = model.u_min_hz2, model.u_max_hz2
-    return (np.minimum(u - lo, hi - u) / (hi - lo)).min(axis=-1)
-
-
 def manipulability(ap: ArmPlane, q_arm: np.ndarray) -> np.ndarray:
     """Planar position manipulability of the tip, ``|det J| = a1 (a2 + tool) |sin q2|``,
     normalised by its maximum (1 at the elbow square, 0 stretched or folded)."""
@@ -187,14 +176,6 @@ def arm_gravity_torque(
         tau1 = tau1 + np.cross(t - b, f_R) @ ap.z_B
         tau2 = tau2 + np.cross(t - e, f_R) @ ap.z_B
     return np.stack(np.broadcast_arrays(tau1, tau2), axis=-1)
-
-
-def motor_side_joints(
-    model: RobotModel, link_q: np.ndarray, joint_torque: np.ndarray
-) -> np.ndarray:
-    """Joint angles the servos must hold (what the encoders read, through ``J_AM``) so that the
-    elastic links settle at ``link_q`` under ``joint_torque``: ``q_m = q_l - K^-1 tau``."""
-    return np.asarray(link_q, dtype=float) - np.asarray(joint_torque) / model.k_joint_nm_per_rad
 
 
 def inertia_R(model: RobotModel, ap: ArmPlane, q_arm: np.ndarray) -> np.ndarray:
