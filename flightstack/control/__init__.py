@@ -14,7 +14,7 @@
 from .allocator import AllocationOut, Allocator
 from .arm import ArmJointLaw
 from .attitude import AttitudeLaw, AttitudeState
-from .controller import ControlOut, VehicleController, VehicleRef, kinematic_ee
+from .controller import ControlOut, VehicleController, VehicleRef
 from .params import ControlParams, control_params
 from .position import PositionLaw, PositionState
 
@@ -31,5 +31,4 @@ __all__ = [
     "VehicleController",
     "VehicleRef",
     "control_params",
-    "kinematic_ee",
 ]

@@ -230,18 +230,3 @@ class VehicleController:
         t = self._ref_arm.get(ref.q_arm)
         v_rel_R = cross3(ref.omega_R, t.p_R_E) + t.J_A_R[:3] @ ref.dq_arm
         return ref.v_W_R + ref.R_W_R @ v_rel_R
-
-
-def kinematic_ee(
-    terms: ArmTerms,
-    p_W_R: np.ndarray,
-    R_W_R: np.ndarray,
-    v_W_R: np.ndarray,
-    omega_R: np.ndarray,
-    dq_arm: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """``(p_W_E, v_W_E)`` of the rigid arm: the fallback when the end-effector estimate is
-    stale (it misses the elastic deflection that the end-effector MoCap would show)."""
-    p = p_W_R + R_W_R @ terms.p_R_E
-    v = v_W_R + R_W_R @ (cross3(omega_R, terms.p_R_E) + terms.J_A_R[:3] @ dq_arm)
-    return p, v

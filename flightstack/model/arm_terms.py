@@ -153,3 +153,18 @@ class ArmTermsCache:
             self.terms = t = arm_terms(self.model, q_arm)
             self.recomputed += 1
         return t
+
+
+def kinematic_ee(
+    terms: ArmTerms,
+    p_W_R: np.ndarray,
+    R_W_R: np.ndarray,
+    v_W_R: np.ndarray,
+    omega_R: np.ndarray,
+    dq_arm: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(p_W_E, v_W_E)`` of the rigid arm: the fallback when the end-effector estimate is
+    stale (it misses the elastic deflection that the end-effector MoCap would show)."""
+    p = p_W_R + R_W_R @ terms.p_R_E
+    v = v_W_R + R_W_R @ (cross3(omega_R, terms.p_R_E) + terms.J_A_R[:3] @ dq_arm)
+    return p, v

@@ -65,7 +65,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.controller import VehicleController, VehicleRef, kinematic_ee
+from ..control.controller import VehicleController, VehicleRef
 from ..control.kernel_controller import KernelController
 from ..control.kernels import layout as K
 from ..control.motor_slew import MotorSlew
@@ -73,6 +73,7 @@ from ..control.params import ControlParams, control_params, mocap_only_params
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ArmState, EePose, Event, MotorCmd, Reference, State, Wrench
 from ..estimation.health import Flag
+from ..model.arm_terms import kinematic_ee
 from ..model.quat_floats import rot_from_quat
 from ..model.robot_model import RobotModel
 

@@ -49,3 +49,18 @@ def test_the_batched_mass_terms_equal_the_terms_of_each_configuration(model):
         t = arm_terms(model, q[i])
         np.testing.assert_allclose(com[i], t.com_R_m, rtol=0, atol=1e-14)
         np.testing.assert_allclose(M22[i], t.M22_R, rtol=0, atol=1e-14)
+
+
+def test_the_rigid_tip_is_the_whole_body_kinematics(model):
+    from flightstack.model.arm import ee_jacobian_W, ee_pose_W
+    from flightstack.model.arm_terms import kinematic_ee
+
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        q, dq = rng.uniform(-2, 2, 2), rng.normal(size=2)
+        R = rot_from_rpy(rng.uniform(-0.5, 0.5, 3))
+        p, v, w = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+        p_E, v_E = kinematic_ee(arm_terms(model, q), p, R, v, w, dq)
+        np.testing.assert_allclose(p_E, ee_pose_W(model, p, R, q)[0], atol=1e-14)
+        twist = ee_jacobian_W(model, R, q) @ np.concatenate([v, w, dq])
+        np.testing.assert_allclose(v_E, twist[:3], atol=1e-13)

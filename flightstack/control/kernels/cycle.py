@@ -198,7 +198,7 @@ def _step(P, S, X, O, Wk, T, R):
     omega = _vec3(X, X_OMEGA)
     tau = attitude_torque(P, S, E, omega, w_ref, dw_ref, _g2(S, R), S[S_ARM + ARM_M22 :])
     v_R = _vec3(X, X_V)
-    if X[X_EE_KIN] != 0.0:  # controller.kinematic_ee: the rigid arm at the measured joints
+    if X[X_EE_KIN] != 0.0:  # model.arm_terms.kinematic_ee: the rigid arm at the measured joints
         pr = _mat_vec(R, _vec3(S, S_ARM + ARM_PRE))
         p_E = (X[X_P_R] + pr[0], X[X_P_R + 1] + pr[1], X[X_P_R + 2] + pr[2])
         u = _mat_vec(R, _rel_tip_velocity(S, S_ARM, omega, X[X_DQ_ARM], X[X_DQ_ARM + 1]))
