@@ -128,7 +128,7 @@ control:
     # K_P^P in the arm's plane (x, z): 16 N/m (w_n = sqrt(16 / 2.25) = 2.7 rad/s), capped by
     # the paper's elastic-joint condition K_P < k: the probe tip relative to the vehicle is
     # softest in the arm's plane, 26.7 N/m over the joint range (nominal joint stiffness +
-    # holder spring, flightstack/control/elastic.py), and 16 is K / 1.67. It is this high
+    # holder spring, flightstack/model/elastic.py), and 16 is K / 1.67. It is this high
     # because a push F on the 0.2 m pipe is a negative stiffness F / r around it (5.5 N/m at
     # 1.1 N): the gusts of wind_6mps drove the tip 10-15 deg around the pipe at 8 N/m. x was
     # 8; on top of the pipe x is the way around it, and there a 1.5 N push slid the tip

@@ -14,7 +14,7 @@ Modules, one job each:
 
 - :mod:`.layout` the nominal (16) and error (15) state layouts;
 - :mod:`.sigma` filterpy's scaled sigma points, generated in place;
-- :mod:`.quat_batch` quaternion kernels over all sigma points;
+- (quaternions over all sigma points: :mod:`flightstack.model.quat_batch`);
 - :mod:`.process` the IMU process model over all sigma points at once;
 - :mod:`.ukf` prediction (unscented transform, mean reset, regressed transition);
 - :mod:`.pose_update` the unscented pose update and its Mahalanobis gate;

@@ -42,7 +42,7 @@ M = 2 * N + 1  # sigma points
 NN = N * N
 
 _G_Z = -GRAVITY_M_S2
-_EPS = 1e-12  # as process.py / quat_batch.py: below this a vector part is treated as zero
+_EPS = 1e-12  # as process.py / model/quat_batch.py: below this a vector part is treated as zero
 
 # ---- layouts of the flat arrays --------------------------------------------------------------
 # model: sigma weights, gamma, Q(dt) = ((Q3 dt + Q2) dt + Q1) dt, MoCap body offset in R
