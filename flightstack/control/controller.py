@@ -38,8 +38,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.arm_terms import ArmTerms, ArmTermsCache
+from ..model.dynamics import gravity_force_W
 from ..model.quat_floats import cross, cross3, mat_t_mat, mat_t_vec, mat_vec
-from ..model.robot_model import GRAVITY_M_S2, RobotModel
+from ..model.robot_model import RobotModel
 from .allocator import AllocationOut, Allocator
 from .attitude import AttitudeLaw
 from .params import ControlParams
@@ -76,7 +77,7 @@ class VehicleController:
         self.model = model
         self.params = params
         self.mass_kg = model.total_mass_kg
-        self.g1_W = self.mass_kg * GRAVITY_M_S2 * _Z
+        self.g1_W = gravity_force_W(model)
         self.attitude = AttitudeLaw(params.attitude)
         self.position = PositionLaw(params.position, self.mass_kg, self.g1_W)
         self.allocator = Allocator(model)

@@ -23,7 +23,8 @@ from dataclasses import replace
 import numpy as np
 
 from ..core.jit import warm_up
-from ..model.robot_model import GRAVITY_M_S2, RobotModel
+from ..model.dynamics import gravity_force_W
+from ..model.robot_model import RobotModel
 from .allocator import AllocationOut
 from .controller import ControlOut, VehicleRef
 from .kernels import layout as L
@@ -150,7 +151,7 @@ class KernelController:
         warm_up()
         self.model = model
         self.mass_kg = model.total_mass_kg
-        self.g1_W = self.mass_kg * GRAVITY_M_S2 * np.array([0.0, 0.0, 1.0])
+        self.g1_W = gravity_force_W(model)
         self.P = np.zeros(L.P_SIZE)
         self._derivative = params.position.derivative
         self._set(params)

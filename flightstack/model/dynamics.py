@@ -28,12 +28,17 @@ def com_R(model: RobotModel, q_arm: np.ndarray) -> np.ndarray:
     return m @ p / m.sum()
 
 
+def gravity_force_W(model: RobotModel) -> np.ndarray:
+    """``g1_W = m_tot g z_W`` (N, in W): the force that holds the whole robot's weight."""
+    return model.total_mass_kg * GRAVITY_M_S2 * _Z
+
+
 def gravity_terms(
     model: RobotModel, R_W_R: np.ndarray, q_arm: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(g1_W, g2_R)``: gravity compensation force in W (N) and torque in R (N m)."""
     R_W_R = np.asarray(R_W_R, dtype=float)
-    g1_W = model.total_mass_kg * GRAVITY_M_S2 * _Z
+    g1_W = gravity_force_W(model)
     z_R = R_W_R.T @ _Z  # "up" seen from the body
     g2_R = model.total_mass_kg * GRAVITY_M_S2 * cross(com_R(model, q_arm), z_R)
     return g1_W, g2_R

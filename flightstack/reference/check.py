@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.arm_terms import arm_mass_terms_batch
+from ..model.dynamics import gravity_force_W
 from ..model.feasibility import input_margin
 from ..model.robot_model import GRAVITY_M_S2, RobotModel
 from ..model.so3 import quat_to_rot
@@ -36,7 +37,7 @@ def check_trajectory(model: RobotModel, traj: Trajectory, margin: float = 0.0) -
     # of all knots in one call; all batched: the flight task checks a whole plan (~13000
     # knots) in one cycle, knot by knot that took 0.6 s.
     m_tot = model.total_mass_kg
-    g1_W = m_tot * GRAVITY_M_S2 * np.array([0.0, 0.0, 1.0])
+    g1_W = gravity_force_W(model)
     com, M22 = arm_mass_terms_batch(model, q)
     wrench = np.empty((traj.n, 6))
     wrench[:, :3] = np.einsum("nji,nj->ni", R, g1_W + m_tot * traj.a_W_R)  # R^T (...)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...model.arm_terms import Q_TOL_RAD, mass_constants
+from ...model.dynamics import gravity_force_W
 from ...model.robot_model import GRAVITY_M_S2
 from ..params import ControlParams
 
@@ -177,7 +178,7 @@ def pack_params(model, params: ControlParams, out: np.ndarray | None = None) -> 
     P[P_USE_EE] = 1.0 if p.derivative == "end_effector" else 0.0
     m = float(model.total_mass_kg)
     P[P_MASS] = m
-    put(P_G1, m * GRAVITY_M_S2 * np.array([0.0, 0.0, 1.0]))
+    put(P_G1, gravity_force_W(model))
     P[P_COND_INT] = float(params.conditional_integration)
     P[P_RIGID_FF] = float(params.rigid_body_feedforward)
     P[P_DESCENT] = params.emergency_descent_m_s2
