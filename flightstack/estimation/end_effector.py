@@ -45,7 +45,7 @@ import numpy as np
 
 from ..config.estimation import EndEffectorConfig
 from ..model.arm_floats import ArmFloats
-from ..model.quat_floats import qexp, qlog, qmul, quat_to_rot_rows
+from ..model.quat_floats import qexp, qlog, qmul, qnormalize, quat_to_rot_rows
 from ..model.robot_model import RobotModel
 from .health import Flag
 
@@ -167,8 +167,7 @@ class EndEffectorEstimator:
             r02 * ex + r12 * ey + r22 * ez - pz,
         )
         qw, qx, qy, qz = qmul(q_WR, q_R_E)  # the nominal q_W_E
-        n = math.sqrt(sum(c * c for c in q_meas))
-        y_phi = qlog(qmul((qw, -qx, -qy, -qz), [c / n for c in q_meas]))
+        y_phi = qlog(qmul((qw, -qx, -qy, -qz), qnormalize(q_meas)))
         lever2 = px * px + py * py + pz * pz
         r_d = cfg.position_std_m**2 + pos_var_m2 + lever2 * att_var_rad2
         r_phi = cfg.attitude_std_rad**2 + att_var_rad2
