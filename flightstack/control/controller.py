@@ -37,13 +37,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.robot_model import GRAVITY_M_S2, RobotModel
+from ..model.arm_terms import ArmTerms, ArmTermsCache
+from ..model.dynamics import gravity_force_W
+from ..model.quat_floats import cross, cross3, mat_t_mat, mat_t_vec, mat_vec
+from ..model.robot_model import RobotModel
 from .allocator import AllocationOut, Allocator
-from .arm_terms import ArmTerms, ArmTermsCache
 from .attitude import AttitudeLaw
 from .params import ControlParams
 from .position import PositionLaw
-from .small import cross, cross3, mat_t_mat, mat_t_vec, mat_vec
 
 _Z = np.array([0.0, 0.0, 1.0])
 
@@ -76,7 +77,7 @@ class VehicleController:
         self.model = model
         self.params = params
         self.mass_kg = model.total_mass_kg
-        self.g1_W = self.mass_kg * GRAVITY_M_S2 * _Z
+        self.g1_W = gravity_force_W(model)
         self.attitude = AttitudeLaw(params.attitude)
         self.position = PositionLaw(params.position, self.mass_kg, self.g1_W)
         self.allocator = Allocator(model)
@@ -230,18 +231,3 @@ class VehicleController:
         t = self._ref_arm.get(ref.q_arm)
         v_rel_R = cross3(ref.omega_R, t.p_R_E) + t.J_A_R[:3] @ ref.dq_arm
         return ref.v_W_R + ref.R_W_R @ v_rel_R
-
-
-def kinematic_ee(
-    terms: ArmTerms,
-    p_W_R: np.ndarray,
-    R_W_R: np.ndarray,
-    v_W_R: np.ndarray,
-    omega_R: np.ndarray,
-    dq_arm: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """``(p_W_E, v_W_E)`` of the rigid arm: the fallback when the end-effector estimate is
-    stale (it misses the elastic deflection that the end-effector MoCap would show)."""
-    p = p_W_R + R_W_R @ terms.p_R_E
-    v = v_W_R + R_W_R @ (cross3(omega_R, terms.p_R_E) + terms.J_A_R[:3] @ dq_arm)
-    return p, v

@@ -139,7 +139,7 @@ class FaultMonitor:
         t_report = m.t_s if m.exec_report_t_s is None else m.exec_report_t_s
         self._persist(t_report, "executive overruns", overruns, c.overrun_sustained_s)
         # a motor lost in the air (the board cut it; the flight sequence already judged it
-        # over several frames, drivers/tk3_judge.py): land on the others at once
+        # over several frames, drivers/tk3/judge.py): land on the others at once
         self._raise_if("motor lost", bool(m.motor_fault))
         # a motor whose telemetry is gone may have stopped: nobody can tell; land
         self._persist(m.t_s, "motor telemetry lost", m.motor_stream_low, c.motor_telemetry_s)

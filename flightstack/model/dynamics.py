@@ -28,12 +28,17 @@ def com_R(model: RobotModel, q_arm: np.ndarray) -> np.ndarray:
     return m @ p / m.sum()
 
 
+def gravity_force_W(model: RobotModel) -> np.ndarray:
+    """``g1_W = m_tot g z_W`` (N, in W): the force that holds the whole robot's weight."""
+    return model.total_mass_kg * GRAVITY_M_S2 * _Z
+
+
 def gravity_terms(
     model: RobotModel, R_W_R: np.ndarray, q_arm: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(g1_W, g2_R)``: gravity compensation force in W (N) and torque in R (N m)."""
     R_W_R = np.asarray(R_W_R, dtype=float)
-    g1_W = model.total_mass_kg * GRAVITY_M_S2 * _Z
+    g1_W = gravity_force_W(model)
     z_R = R_W_R.T @ _Z  # "up" seen from the body
     g2_R = model.total_mass_kg * GRAVITY_M_S2 * cross(com_R(model, q_arm), z_R)
     return g1_W, g2_R
@@ -74,6 +79,18 @@ def inertia_blocks(model: RobotModel, q_arm: np.ndarray) -> tuple[np.ndarray, np
         I_own = np.diag([0.0, 1.0, 1.0]) * mass * length**2 / 12.0
         M22 += R @ I_own @ R.T
     return M11, M22
+
+
+def spatial_inertia(mass_kg: float, com_R: np.ndarray, I_R: np.ndarray) -> np.ndarray:
+    """6x6 inertia of a rigid body about O_R, in R, for ``[a_O; domega]`` (``a_O`` the
+    acceleration of O_R in R): ``[[m I, -m hat(c)], [m hat(c), I_R]]``, ``I_R`` about O_R."""
+    C = hat(com_R)
+    M6 = np.zeros((6, 6))
+    M6[:3, :3] = mass_kg * np.eye(3)
+    M6[:3, 3:] = -mass_kg * C
+    M6[3:, :3] = mass_kg * C
+    M6[3:, 3:] = I_R
+    return M6
 
 
 def static_wrench(

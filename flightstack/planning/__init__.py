@@ -3,11 +3,11 @@
 A mission (``config/missions/*.yaml``) in, a nominal trajectory of every DoF out, in the file
 format the reference player reads (docs/trajectory_format.md). Entry point:
 :class:`.planner.Planner` (``Planner(model, robot_cfg, control_cfg, mission).plan()``); the
-command is ``flightstack plan`` (:mod:`flightstack.plan_cli`).
+command is ``flightstack plan`` (:mod:`othex_ground.plan_cli`).
 
 - :mod:`.pipe` the surveyed pipe: pipe coordinates, normals, distances;
 - :mod:`.path` the raster on the surface (passes, transitions) and its samples;
-- :mod:`.kinematics` batched planar-arm kinematics, statics, sag (equal to the model's);
+- (kinematics, statics and sag of the arm: :mod:`flightstack.model.planar`, `.elastic`);
 - :mod:`.configuration` configurations exactly perpendicular on a surface point, from the
   three free DoFs (roll about the probe, vehicle pitch, shoulder);
 - :mod:`.collision` the robot as spheres against the pipe and the ground;

@@ -7,7 +7,7 @@ servo's error status, voltage and temperature is read too. A bus that stops answ
 reported on ``health``.
 
 On the wall clock the cycles run in the driver's process
-(:class:`~flightstack.drivers.arm_process.ArmBusProcess`): the task, at a multiple of the
+(:class:`~flightstack.drivers.arm.process.ArmBusProcess`): the task, at a multiple of the
 cycle rate, publishes each finished cycle as soon as it sees it (stamped when the answer
 arrived) and asks for the next, and never waits for the servos nor shares the GIL with their
 driver. In lockstep SITL the cycle runs inside
@@ -17,7 +17,7 @@ acknowledgement made), and the time spent waiting for its answer is declared as
 
 **Frozen readings.** A servo whose present position stays the same while the commands written
 to it must have turned it by more than ``links.arm.frozen_motion_rad``
-(:class:`~flightstack.drivers.arm_judge.FrozenServoJudge`) answers with values that are not
+(:class:`~flightstack.drivers.arm.judge.FrozenServoJudge`) answers with values that are not
 its shaft's: the state is published not ``ok`` (as when a servo does not answer) until that
 reading changes again, flagged on ``health`` and told once on ``events``. Believed, a frozen
 reading made the joint law drive the arm on and on towards a target it never saw reached, and

@@ -9,14 +9,14 @@ only its outputs: ``health`` (component ``logger``: level, logged rate, drops, f
 so that CPU per simulated second can be computed from the log) and ``events``.
 
 **Health.** FAILED with flag ``WRITE_ERROR`` once a write failed (the log is dead from then
-on: :mod:`flightstack.logging.writer`), reported at the first run that sees it, not at the
+on: :mod:`flightstack.flightlog.writer`), reported at the first run that sees it, not at the
 next period, with an ERROR event ("flight log write failed: ...", a STATUSTEXT on the ground
 station); DEGRADED with ``LOW_SPACE`` while the log's file system has less than
 ``logging.min_free_mb`` free, or with the drop flags. The mission's preflight refuses a start
 on either, and in flight applies ``mission.failsafe.log_failure``.
 
 Each run takes the new messages (from one bus queue per topic, decimated to the topic's rate,
-see :mod:`flightstack.logging.recorder`), encodes them as ULog records and hands one chunk to the
+see :mod:`flightstack.flightlog.recorder`), encodes them as ULog records and hands one chunk to the
 writer thread; the cost is this task's execution time in ``health/task/logger``. Parameters
 changed at run time (from the ground station) are recorded as ULog parameter changes.
 The log's header keeps the whole stack config (``config_yaml``) and, in a daemon that runs the
@@ -175,7 +175,7 @@ def build_recorder(
         "clock": clock_kind,
         "vehicle_namespace": stack_cfg.vehicle.namespace,
         "base_hz": float(stack_cfg.executive.base_hz),
-        "log_layout": "flightstack bus messages, see flightstack/logging/ulog.py",
+        "log_layout": "flightstack bus messages, see flightstack/flightlog/ulog.py",
     }
     return FlightRecorder(
         bus,

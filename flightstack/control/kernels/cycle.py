@@ -5,7 +5,7 @@ arrays of :mod:`.layout`.
 :func:`control_cycle` reads the inputs ``X``, updates the memory ``S`` and writes ``O``; the
 order inside a cycle is the reference's (arm terms, attitude, position, the observer's tip
 moment, the rigid-body feed-forward, allocation, integrals, observer). Rotations arrive as
-matrices or as quaternions (converted as :func:`flightstack.control.small.rot_from_quat`).
+matrices or as quaternions (converted as :func:`flightstack.model.quat_floats.rot_from_quat`).
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ...core.jit import kernel, warmer
 from .alloc import allocate
-from .jit import kernel, warmer
 from .laws import (
     arm_terms_get,
     arm_terms_into,
@@ -93,7 +93,7 @@ from .layout import (
 @kernel
 def rotation(X, at, quat):
     """The rotation at ``X[at]``: 9 row-major values, or (``quat``) a quaternion converted as
-    :func:`~flightstack.control.small.rot_from_quat`."""
+    :func:`~flightstack.model.quat_floats.rot_from_quat`."""
     if not quat:
         return (
             X[at], X[at + 1], X[at + 2], X[at + 3], X[at + 4],
@@ -198,7 +198,7 @@ def _step(P, S, X, O, Wk, T, R):
     omega = _vec3(X, X_OMEGA)
     tau = attitude_torque(P, S, E, omega, w_ref, dw_ref, _g2(S, R), S[S_ARM + ARM_M22 :])
     v_R = _vec3(X, X_V)
-    if X[X_EE_KIN] != 0.0:  # controller.kinematic_ee: the rigid arm at the measured joints
+    if X[X_EE_KIN] != 0.0:  # model.arm_terms.kinematic_ee: the rigid arm at the measured joints
         pr = _mat_vec(R, _vec3(S, S_ARM + ARM_PRE))
         p_E = (X[X_P_R] + pr[0], X[X_P_R + 1] + pr[1], X[X_P_R + 2] + pr[2])
         u = _mat_vec(R, _rel_tip_velocity(S, S_ARM, omega, X[X_DQ_ARM], X[X_DQ_ARM + 1]))
