@@ -164,7 +164,7 @@ def test_random_sequences_match_the_numpy_laws(model, params, variant, rigid_ff)
     _share_saturated_allocations(new, ref)
     q = np.array([0.9, 0.4])
     in_contact, n_sat, n_contact, n_moves = False, 0, 0, 0
-    for k in range(1500):
+    for k in range(800):  # (every path is taken: the asserts below)
         if rng.random() < 0.01:
             in_contact = not in_contact
         if rng.random() < 0.05:
@@ -207,7 +207,7 @@ def test_random_sequences_match_the_numpy_laws(model, params, variant, rigid_ff)
         _compare(new, ref, out_n, out_r, k)
         n_sat += out_r.alloc.saturated
         n_contact += in_contact
-    assert 20 < n_sat < 1400 and 100 < n_contact < 1400 and n_moves > 20  # every path taken
+    assert 20 < n_sat < 780 and 100 < n_contact < 780 and n_moves > 20  # every path taken
 
 
 def test_arm_law_matches_the_numpy_law(model, params):

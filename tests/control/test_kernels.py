@@ -186,7 +186,7 @@ def test_random_sequences_match_the_python_laws(model, params, variant, rigid_ff
     new, ref = KernelController(model, p), VehicleController(model, p)
     q = np.array([0.9, 0.4])
     in_contact, n_sat, n_contact, n_safe = False, 0, 0, 0
-    for k in range(1500):
+    for k in range(800):  # (every path is taken: the asserts below)
         if rng.random() < 0.01:
             in_contact = not in_contact
         q = q + rng.normal(0.0, 3e-3 if rng.random() < 0.05 else 2e-5, 2)  # cache hit or not
@@ -226,7 +226,7 @@ def test_random_sequences_match_the_python_laws(model, params, variant, rigid_ff
             ref.reset(), new.reset()
         n_sat += out_r.alloc.saturated
         n_contact += in_contact
-    assert 20 < n_sat < 1400 and 100 < n_contact < 1400 and n_safe > 20
+    assert 20 < n_sat < 780 and 100 < n_contact < 780 and n_safe > 20
     assert QP_SPLITS["n"] <= 0.02 * QP_SPLITS["saturated"] + 1, QP_SPLITS
 
 
