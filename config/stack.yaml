@@ -23,6 +23,7 @@ bus:
   # Topics tasks read that another process publishes. The actuator commands are the daemon's
   # own now (controller: motors/cmd, flight: motors/control, arm_control: arm/cmd).
   external_inputs: []
+  handoff_dir: ""             # trajectory hand-off files (traj/*); "": a temporary directory
 
 links:
   silent_after_s: 0.5         # s, a link with no data for this long is flagged on health
@@ -602,10 +603,10 @@ tasks:
   arm_link:   {rate_hz: 500, budget_us: 200, order: 4, phase: 1}  # bus cycles (links.arm.
                                                            # cycle_hz) on the driver's thread
   ukf:        {rate_hz: 1000, budget_us: 500, order: 10}   # state, ee (every IMU sample)
-  mission:    {rate_hz: 50, budget_us: 1000, order: 15, phase: 3}  # mission, events; hands
-                                                           # the plan and maneuvers to flight
-  flight:     {rate_hz: 50, budget_us: 500, order: 20, phase: 7}   # motors/control;
-                                                           # trajectories to the player
+  mission:    {rate_hz: 50, budget_us: 1000, order: 15, phase: 3}  # mission, events; the
+                                                           # plan, maneuvers: traj/fly
+  flight:     {rate_hz: 50, budget_us: 500, order: 20, phase: 7}   # motors/control, flight;
+                                                           # trajectories: traj/play
   reference_player: {rate_hz: 500, budget_us: 100, order: 30}  # ref (the one publisher)
   controller: {rate_hz: 500, budget_us: 200, order: 40}    # wrench, motors/cmd
   arm_control: {rate_hz: 100, budget_us: 100, order: 50, phase: 9}  # arm/cmd, 8 ticks after
@@ -615,3 +616,4 @@ tasks:
   logger:     {rate_hz: 250, budget_us: 1000, order: 200, phase: 1}  # ULog of every topic
   gcs:        {rate_hz: 50, budget_us: 2000, order: 210, phase: 11}  # MAVLink 2 ground link
   service:    {rate_hz: 10, budget_us: 200, order: 220, phase: 15}   # systemd READY/WATCHDOG
+  safe_stop:  {rate_hz: 100, budget_us: 50, order: 230, phase: 3}   # SIGTERM/SIGINT: land, then stop

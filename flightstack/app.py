@@ -4,9 +4,11 @@ Each task is built from its section of ``config/stack.yaml``; a task listed unde
 that this build does not know is a configuration error, not a silent omission. Device drivers
 are opened once, when the first task that needs them is built, and shared (the tk3 link serves
 ``fc_rx``, ``fc_tx`` and, in lockstep SITL, the clock). A device that cannot be opened stops
-the start-up with a message naming it. A task that calls another (``flight`` hands its
-trajectories to ``reference_player`` and resets the ``controller``'s integrals) gets it from
-:meth:`BuildContext.task`, which builds each task once, whatever the order of ``tasks``.
+the start-up with a message naming it. No task is given another: tasks talk only through
+the bus, each its declared ``inputs``, ``requests`` and ``outputs`` (commands on
+``flight/cmd``, ``control/cmd``, ``mission/cmd``; parameters on ``params/set``; trajectories
+on ``traj/fly`` and ``traj/play``), so that the executive's wiring check sees every link and
+any task could run in another process (tests/core/test_no_task_references.py).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from .core.clock import Clock, SimClock, WallClock
 from .core.executive import Executive, Task, TaskTiming, WiringError
 from .core.worker import Worker
 from .core.zenoh_session import open_session
+from .daemon.safe_stop import SafeStopTask
 from .drivers.arm_process import ArmBusProcess
 from .drivers.serial_port import SerialPort
 from .model import build_model
@@ -79,15 +82,11 @@ class BuildContext:
             self._mission = load_mission(self.cfg.mission.mission_file)
         return self._mission
 
-    def task(self, name: str, required: bool = True) -> Task | None:
-        """The task ``name`` of ``cfg.tasks``, built once (for tasks that call another).
-        Not configured: an UnknownTaskError if ``required``, else None."""
+    def task(self, name: str) -> Task:
+        """The task ``name`` of ``cfg.tasks``, built once (only :func:`build_tasks` calls
+        this: a task is never given another)."""
         if name not in self.built:
-            timing = self.cfg.tasks.get(name)
-            if timing is None:
-                if not required:
-                    return None
-                raise UnknownTaskError(f"config tasks: '{name}' is needed by another task")
+            timing = self.cfg.tasks[name]
             factory = TASK_FACTORIES.get(name)
             if factory is None:
                 raise UnknownTaskError(
@@ -178,11 +177,11 @@ TASK_FACTORIES: dict[str, TaskFactory] = {
         ctx.cfg.flight,
         ctx.cfg.control,
         ctx.cfg.links.tk3.ramp_up_s,
-        ctx.task("reference_player"),
-        ctx.task("controller", required=False),
         ctx.worker(),
         ctx.lockstep,
+        ctx.cfg.bus.handoff_dir,
     ),
+    "safe_stop": lambda ctx, t: SafeStopTask(t, ctx.cfg.flight.stop_timeout_s),
 }
 
 

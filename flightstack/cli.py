@@ -49,7 +49,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     import zenoh
 
     from .app import DeviceError, UnknownTaskError, build_daemon
-    from .core.executive import WiringError
+    from .core.executive import TaskTiming, WiringError
     from .core.validate import ConfigError
     from .tasks.fc_link import LockstepTimeout
     from .tasks.mission import MissionSetupError
@@ -65,17 +65,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return 2
     ex = daemon.executive
     from .daemon.realtime import apply_realtime
-    from .daemon.safe_stop import SafeStop
+    from .daemon.safe_stop import SafeStopTask
 
     rt = apply_realtime(cfg.executive, wall_clock=not args.lockstep)
     print(f"flightstack: {rt.line()}", file=sys.stderr, flush=True)
 
-    built = daemon.context.built
-    safe_stop = SafeStop(
-        ex, built.get("flight"), timeout_s=cfg.flight.stop_timeout_s, mission=built.get("mission")
-    )
+    safe_stop = daemon.context.built.get("safe_stop")
+    if not isinstance(safe_stop, SafeStopTask):  # not in tasks: a signal stops at once
+        print("flightstack: no safe_stop task: a signal stops the daemon at once", file=sys.stderr)
+        safe_stop = SafeStopTask(TaskTiming(1.0, 1.0, 0))
+        safe_stop.done = lambda: safe_stop.requests_seen > 0  # type: ignore[method-assign]
 
-    def on_signal(signum, frame):  # acted upon after the current tick (SafeStop.done)
+    def on_signal(signum, frame):  # acted upon at the safe stop's next run (its module)
         safe_stop.request()
 
     signal.signal(signal.SIGTERM, on_signal)

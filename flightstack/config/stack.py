@@ -67,6 +67,12 @@ class BusConfig:
     external_inputs: tuple[str, ...] = param(
         "-", doc="topics read by tasks but published by other processes"
     )
+    handoff_dir: str = param(
+        "-",
+        doc="directory of the trajectory hand-off files (traj/*); empty: a temporary one per "
+        "process, removed at exit",
+        default="",
+    )
 
     def __post_init__(self) -> None:
         for ep in (*self.listen, *self.connect):

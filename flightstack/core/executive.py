@@ -23,6 +23,10 @@ per second misses 4 % of them).
 At start-up the wiring is checked: rates divide the base tick, every topic a task reads has a
 publisher (another task, or an input declared external), and a task creates publishers and
 subscribers only for the topics it declared — so the declared interface is the real one.
+Requests to a task (commands, parameter updates, trajectory hand-offs) are declared as
+``requests``: topics it reads that may have no sender in a build (no ground station, no
+mission), so the check requires no publisher for them, only a message defined for the topic.
+Tasks talk only through these topics: none is built with a reference to another.
 
 **Phases.** A task of divider ``n`` (base rate / its rate) runs at the ticks ``k`` with
 ``k % n == phase``: slower tasks are spread over the ticks the fast ones leave idle, so that
@@ -54,7 +58,15 @@ import numpy as np
 
 from .bus import Bus, Latest, Publisher, Queue
 from .clock import Clock, WallClock
-from .msgs import Event, ExecutiveStats, Message, RateGroupStats, TaskStats, TopicCounters
+from .msgs import (
+    Event,
+    ExecutiveStats,
+    Message,
+    RateGroupStats,
+    TaskStats,
+    TopicCounters,
+    topic_class,
+)
 from .validate import param
 
 _RING = 1024  # samples kept per task for percentiles
@@ -87,6 +99,8 @@ class Task:
 
     name: str = ""
     inputs: tuple[str, ...] = ()
+    # read when someone sends them (commands, parameters, hand-offs); no publisher required
+    requests: tuple[str, ...] = ()
     outputs: tuple[str, ...] = ()
     # Lockstep: seconds this step spent blocked on the simulator (set by the task in ``step``);
     # the executive does not count it as execution time.
@@ -128,11 +142,11 @@ class TaskBus:
         return self._bus.publisher(topic, cls)
 
     def latest(self, topic: str, cls: type[Message] | None = None) -> Latest:
-        self._check(topic, self._task.inputs, "reads")
+        self._check(topic, self._task.inputs + self._task.requests, "reads")
         return self._bus.latest(topic, cls)
 
     def queue(self, topic: str, depth: int = 16, cls: type[Message] | None = None) -> Queue:
-        self._check(topic, self._task.inputs, "reads")
+        self._check(topic, self._task.inputs + self._task.requests, "reads")
         return self._bus.queue(topic, depth, cls)
 
 
@@ -331,6 +345,11 @@ class Executive:
             for i in t.inputs:
                 if i not in published and i not in self.external_inputs:
                     problems.append(f"task '{t.name}' reads '{i}', which no task publishes")
+            for topic in (*t.requests, *t.outputs):
+                try:
+                    topic_class(topic)
+                except KeyError:
+                    problems.append(f"task '{t.name}': no message is defined for '{topic}'")
         if problems:
             raise WiringError("; ".join(problems))
 

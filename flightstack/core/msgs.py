@@ -423,9 +423,10 @@ class EePose(Message):
 
 
 class Reference(Message):
-    """Nominal trajectory sample: vehicle, arm, end-effector, interaction frame."""
+    """Nominal trajectory sample: vehicle, arm, end-effector, interaction frame; and which
+    hand-off (``traj_id``) is playing, where in it, and whether its last knot was played."""
 
-    MSG_ID, VERSION, TOPIC = 22, 1, "ref"
+    MSG_ID, VERSION, TOPIC = 22, 2, "ref"
     FIELDS = (
         F("p_W_R", "d", 3, "m", "W"),
         F("v_W_R", "d", 3, "m/s", "W"),
@@ -440,8 +441,51 @@ class Reference(Message):
         F("q_W_I", "d", 4, "-", "W", "interaction frame (z along the surface normal)"),
         F("in_contact", "?", doc="the interaction frame applies"),
         F("segment", "I", doc="index of the trajectory segment being played"),
+        F("traj_id", "I", doc="id of the hand-off being played (TrajectoryHandoff.traj_id)"),
+        F("t_traj_s", "d", 1, "s", doc="the sample's time in the trajectory's own time"),
+        F("finished", "?", doc="the trajectory's last knot has been played (a hover now)"),
     )
     __slots__ = _slots(FIELDS)
+
+
+class TrajectoryHandoff(Message):
+    """A trajectory handed to a task that plays or flies it: ``traj/fly`` (to the flight
+    task: a mission's maneuver), ``traj/play`` (to the reference player, checked).
+
+    The knots travel in a file (``path``, written before the message is published; format
+    and digest: :mod:`flightstack.reference.handoff`), so that the message keeps a fixed
+    layout (the log, other processes). In this process the publisher also attaches the
+    trajectory object itself (:meth:`attach`): a local reader takes it without reading the
+    file, a remote one (decoded message: nothing attached) reads and checks the file.
+    ``traj_id`` is unique per issuer: its high byte names the issuer (``FLIGHT``,
+    ``MISSION``), the ``ref`` samples carry it back.
+    """
+
+    MSG_ID, VERSION, TOPIC = 39, 1, "traj/*"
+    FLIGHT, MISSION = 1 << 24, 2 << 24  # issuers (high byte of traj_id)
+    FIELDS = (
+        F("traj_id", "I", doc="issuer (high byte) and its counter"),
+        F("n_knots", "I"),
+        F("t0_s", "d", 1, "s", doc="time of the first knot, in the trajectory's time"),
+        F("duration_s", "d", 1, "s"),
+        F("digest", "Q", doc="64-bit BLAKE2b of the file's content"),
+        F("land_if_refused", "?", doc="traj/fly: if the flight task refuses it, land"),
+        F("p0_W_R", "d", 3, "m", "W", "the first knot's vehicle position (start check)"),
+        F("q0_W_R", "d", 4, "-", "W", "... its attitude"),
+        F("q0_arm", "d", 2, "rad", "-", "... its joints"),
+        F("path", "s", 160, doc="absolute path of the knots file"),
+    )
+    __slots__ = (*_slots(FIELDS), "_attached")
+
+    def attach(self, obj: Any) -> TrajectoryHandoff:
+        """Attach the trajectory object (in-process readers take it as is); returns self."""
+        object.__setattr__(self, "_attached", obj)
+        return self
+
+    @property
+    def attached(self) -> Any:
+        """The object attached by the publisher in this process, or None (decoded)."""
+        return getattr(self, "_attached", None)
 
 
 class Wrench(Message):
@@ -477,16 +521,81 @@ class MissionStatus(Message):
 
 
 class MissionCommand(Message):
-    """An operator command for the mission (from the ground station or a tool)."""
+    """An operator command for the mission (from the ground station or a tool), or the
+    daemon's stop (STOP: the abort, with the reason "stop requested")."""
 
     MSG_ID, VERSION, TOPIC = 36, 1, "mission/cmd"
-    ARM, DISARM, TAKEOFF, LAND, START, ABORT = 1, 2, 3, 4, 5, 6
+    ARM, DISARM, TAKEOFF, LAND, START, ABORT, STOP = 1, 2, 3, 4, 5, 6, 7
     FIELDS = (
-        F("action", "B", doc="1 arm, 2 disarm, 3 take-off, 4 land, 5 mission start, 6 abort"),
+        F(
+            "action",
+            "B",
+            doc="1 arm, 2 disarm, 3 take-off, 4 land, 5 mission start, 6 abort, 7 daemon stop",
+        ),
         F("seq", "I", doc="commands accepted by the sender since it started"),
         F("altitude_m", "d", 1, "m", "W", "take-off: height above the start point; NaN: default"),
         F("force", "?", doc="disarm even when airborne (MAVLink param2 = 21196)"),
         F("source", "s", 16, doc="who sent it, e.g. 'gcs 255/190'"),
+    )
+    __slots__ = _slots(FIELDS)
+
+
+class FlightCommand(Message):
+    """A request to the flight sequence (:mod:`flightstack.control.flight_sequence`):
+    from the mission, the ground station, the daemon's safe stop."""
+
+    MSG_ID, VERSION, TOPIC = 40, 1, "flight/cmd"
+    TAKEOFF, LAND, STOP, EMERGENCY_STOP = 1, 2, 3, 4  # flight_sequence.Command
+    FIELDS = (
+        F("action", "B", doc="1 take-off, 2 land, 3 stop (on the ground), 4 emergency stop"),
+        F("seq", "I", doc="commands sent by the sender since it started"),
+        F("source", "s", 16, doc="who sent it: mission, gcs, safe_stop"),
+    )
+    __slots__ = _slots(FIELDS)
+
+
+class FlightStatus(Message):
+    """The flight sequence's state, at the end of each run of the flight task."""
+
+    MSG_ID, VERSION, TOPIC = 41, 1, "flight"
+    FLY_NONE, FLY_TAKEN, FLY_REFUSED = 0, 1, 2  # fly_result
+    FIELDS = (
+        F("phase", "s", 16, doc="flight_sequence.Phase value"),
+        F("failure", "s", 96, doc="why the sequence failed (phase failed), else empty"),
+        F("motor_fault", "s", 32, doc="a motor lost in the air, else empty"),
+        F("busy", "?", doc="a trajectory is being made or checked (nothing counts as played)"),
+        F("ground_z_m", "d", 1, "m", "W", "height of the vehicle on the ground at the start; NaN"),
+        F("tip_residual_R", "d", 3, "m", "R", "the reference tip's calibration (TipModel)"),
+        F("fly_id", "I", doc="traj_id of the last traj/fly hand-off taken up, 0 none"),
+        F("fly_result", "B", doc="of it: 1 taken (to play from the hover), 2 refused"),
+    )
+    __slots__ = _slots(FIELDS)
+
+
+class ControlCommand(Message):
+    """A request to the vehicle controller (``control/cmd``)."""
+
+    MSG_ID, VERSION, TOPIC = 42, 1, "control/cmd"
+    RESET_INTEGRALS = 1
+    FIELDS = (
+        F("action", "B", doc="1 zero the integral terms (before a take-off)"),
+        F("source", "s", 16),
+    )
+    __slots__ = _slots(FIELDS)
+
+
+class ParameterUpdate(Message):
+    """A parameter set at run time (``params/set``): the config leaf at ``path`` takes
+    ``value``. The sender (the ground-station link) has checked it against the schema and
+    the derived checks (:mod:`flightstack.gcs.live`); each task that applies the section
+    derives its objects from it again, refuses it with an event if that fails, and swaps
+    them in at the start of its next run (all updates of one run at once)."""
+
+    MSG_ID, VERSION, TOPIC = 43, 1, "params/set"
+    FIELDS = (
+        F("path", "s", 64, doc="dotted config path, e.g. control.position.kp_n_per_m[1]"),
+        F("value", "d", 1, "(the key's)", doc="new value (bool and int leaves as numbers)"),
+        F("seq", "I", doc="updates sent by the sender since it started"),
     )
     __slots__ = _slots(FIELDS)
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import types
 import typing
 from dataclasses import dataclass
@@ -297,3 +298,49 @@ def load_section(cls: type[T], path: str | Path, key: str) -> T:
     if not isinstance(data, dict) or key not in data:
         raise ConfigError([ConfigIssue(str(path), key, "missing section")])
     return from_mapping(cls, data[key], f"{path}: {key}")
+
+
+# ---- a leaf replaced (parameters set at run time) ------------------------------------------
+
+_TOKEN = re.compile(r"\.?([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
+
+
+def _tokens(path: str) -> list[str | int]:
+    tokens: list[str | int] = []
+    pos = 0
+    while pos < len(path):
+        m = _TOKEN.match(path, pos)
+        if m is None:
+            raise ValueError(f"{path}: not a config path")
+        tokens.append(m.group(1) if m.group(1) is not None else int(m.group(2)))
+        pos = m.end()
+    return tokens
+
+
+def replaced(cfg: Any, path: str, value: Any) -> Any:
+    """A copy of the frozen config tree ``cfg`` with the leaf at ``path`` set to ``value``
+    (``control.position.kp_n_per_m[1]``); the dataclasses' own checks run again (ValueError).
+    A number for a bool or int leaf (a parameter message carries a float) takes the leaf's
+    type: 1.0 for a bool leaf is True, 3.0 for an int leaf is 3 (2.5 is a ValueError)."""
+    return _set(cfg, _tokens(path), value, path)
+
+
+def _set(node: Any, tokens: list[str | int], value: Any, path: str) -> Any:
+    if not tokens:
+        if isinstance(node, bool) and not isinstance(value, bool):
+            if value not in (0, 1):
+                raise ValueError(f"{path}: {value!r} is not 0 or 1")
+            return bool(value)
+        if isinstance(node, int) and not isinstance(node, bool) and not isinstance(value, bool):
+            if value != round(value):
+                raise ValueError(f"{path}: {value!r} is not an integer")
+            return round(value)
+        return value
+    head, rest = tokens[0], tokens[1:]
+    if isinstance(head, int) and isinstance(node, tuple) and head < len(node):
+        return (*node[:head], _set(node[head], rest, value, path), *node[head + 1 :])
+    if isinstance(head, str) and dataclasses.is_dataclass(node) and hasattr(node, head):
+        return dataclasses.replace(node, **{head: _set(getattr(node, head), rest, value, path)})
+    if isinstance(head, str) and isinstance(node, dict) and head in node:
+        return {**node, head: _set(node[head], rest, value, path)}
+    raise ValueError(f"{path}: no such key in the configuration")

@@ -19,6 +19,14 @@ board's watchdog then drops the motors to their slowest speed after 0.5 s).
 **The timeout**: ``timeout_s`` of stack time after the first signal without reaching the
 ground (``flight.stop_timeout_s``), the daemon stops at once: the last resort of a landing that
 does not end (the motors stop where the vehicle is).
+
+**On the bus.** The safe stop is a task (``tasks.safe_stop``): the signal handler only counts
+(:meth:`SafeStopTask.request`); its run reads the flight sequence's phase on ``flight`` and
+the mission's on ``mission`` (either absent: no such task, or not run yet), sends LAND or
+STOP on ``flight/cmd`` or the mission's STOP on ``mission/cmd`` (its abort, "stop
+requested"), and sets :meth:`SafeStopTask.done`, which ``flightstack run`` asks after every
+tick. A signal is acted upon at the task's first run after it; the commands at the flight
+task's and the mission's first runs after that.
 """
 
 from __future__ import annotations
@@ -26,36 +34,62 @@ from __future__ import annotations
 import sys
 
 from ..control.flight_sequence import AIRBORNE, MOTORS_ON, Command, Phase
+from ..core.executive import Task, TaskBus, TaskTiming
+from ..core.msgs import FlightCommand, FlightStatus, MissionCommand, MissionStatus
+from ..mission.machine import FINAL, MissionPhase
+
+NOT_FLYING = (MissionPhase.WAITING, MissionPhase.PREFLIGHT, *FINAL)
 
 
-class SafeStop:
-    def __init__(self, executive, flight=None, timeout_s: float = 60.0, mission=None):
-        self.executive = executive
-        self.flight = flight  # the FlightTask, or None when the daemon runs without one
-        self.mission = mission  # the MissionTask, or None
+class SafeStopTask(Task):
+    name = "safe_stop"
+    requests = ("flight", "mission")  # read when present (module docstring)
+    outputs = ("flight/cmd", "mission/cmd")
+
+    def __init__(self, timing: TaskTiming, timeout_s: float = 60.0, name: str | None = None):
+        super().__init__(timing, name)
         self.timeout_s = timeout_s
-        self.requests = 0
+        self.requests_seen = 0  # signals counted
         self._handled = 0  # requests acted upon
         self._deadline_s: float | None = None
+        self._done = False
+        self._seq = 0
+
+    def setup(self, bus: TaskBus) -> None:
+        self.sub_flight = bus.latest("flight", FlightStatus)
+        self.sub_mission = bus.latest("mission", MissionStatus)
+        self.pub_flight = bus.publisher("flight/cmd", FlightCommand)
+        self.pub_mission = bus.publisher("mission/cmd", MissionCommand)
 
     def request(self) -> None:
-        """From the signal handler: only flags are set here; ``done`` does the work."""
-        self.requests += 1
+        """From the signal handler: only a count here; the next run does the work."""
+        self.requests_seen += 1
 
     def done(self) -> bool:
         """After every tick: True when the executive should stop now."""
-        if self.requests == 0:
-            return False
-        if self.flight is None:
-            return True
-        phase = self.flight.phase
-        now = self.executive.clock.now()
+        return self._done
+
+    def _mission_flying(self) -> MissionPhase | None:
+        m = self.sub_mission.get()
+        if m is None:
+            return None
+        phase = MissionPhase(m.phase)
+        return None if phase in NOT_FLYING else phase
+
+    def step(self, t_s: float) -> None:
+        if self.requests_seen == 0 or self._done:
+            return
+        f = self.sub_flight.get()
+        if f is None:  # no flight task (or it never ran): no motor was started
+            self._done = True
+            return
+        phase = Phase(f.phase)
         if self._deadline_s is None:
             self._handled = 1
-            self._deadline_s = now + self.timeout_s
-            self._first(phase)
-        if self.requests > self._handled:  # another signal since the last tick
-            self._handled = self.requests
+            self._deadline_s = t_s + self.timeout_s
+            self._first(t_s, phase)
+        if self.requests_seen > self._handled:  # another signal since the last run
+            self._handled = self.requests_seen
             if phase in AIRBORNE:
                 self._say(
                     f"stop requested again in {phase.value}: still landing (the ground "
@@ -63,27 +97,39 @@ class SafeStop:
                 )
             else:
                 self._say(f"stop requested again in {phase.value}: stopping now")
-                return True
-        if now > self._deadline_s:
+                self._done = True
+                return
+        if t_s > self._deadline_s:
             if phase in MOTORS_ON:
                 self._say(f"not on the ground after {self.timeout_s:g} s: stopping now")
-            return True
+            self._done = True
+            return
         if phase not in MOTORS_ON or phase is Phase.FAILED:
             # motors off: a mission still flying ends at its next run (its outcome, in
             # the log and on the ground station, is "aborted: stop requested")
-            return self.mission is None or not self.mission.flying
-        return False
+            self._done = self._mission_flying() is None
 
-    def _first(self, phase: Phase) -> None:
-        if self.mission is not None and self.mission.flying:
-            self._say(f"stop requested in {self.mission.phase.value}: mission abort")
-            self.mission.abort("stop requested")
+    def _first(self, t_s: float, phase: Phase) -> None:
+        mission = self._mission_flying()
+        if mission is not None:
+            self._say(f"stop requested in {mission.value}: mission abort")
+            self._seq += 1
+            self.pub_mission.publish(
+                MissionCommand(t_s, t_s, action=MissionCommand.STOP, seq=self._seq,
+                               source=self.name)
+            )  # fmt: skip
         elif phase in AIRBORNE:
             self._say(f"stop requested in {phase.value}: landing first")
-            self.flight.command(Command.LAND)
+            self._command(t_s, Command.LAND)
         elif phase in MOTORS_ON:
             self._say(f"stop requested in {phase.value}: stopping the motors")
-            self.flight.command(Command.STOP)
+            self._command(t_s, Command.STOP)
+
+    def _command(self, t_s: float, cmd: Command) -> None:
+        self._seq += 1
+        self.pub_flight.publish(
+            FlightCommand(t_s, t_s, action=int(cmd), seq=self._seq, source=self.name)
+        )
 
     @staticmethod
     def _say(text: str) -> None:

@@ -43,6 +43,13 @@ fixed order each cycle, each a bit of :attr:`ControllerTask.flags`:
 
 ``dt`` comes from the tick times, clamped to [0.5, 2] periods.
 
+**Requests**, taken at the start of a cycle: ``control/cmd`` RESET_INTEGRALS (the flight
+task, when the climb starts) zeroes the integral terms; ``params/set`` under
+``control.position``, ``control.attitude`` and ``control.arm`` (the ground station, checked
+there) gives new gains, all of a run's at once, the integrals keeping the force or torque they
+contribute (:mod:`flightstack.tasks.live_params`). Published at tick k, both are in force in
+the first cycle after k.
+
 **The propeller commands never lead the motors by more than their current allows**
 (:class:`~flightstack.control.motor_slew.MotorSlew`, ``control.safety.motor_accel_max_hz_s``):
 every command published, closed-loop or safe, is held within that acceleration times the
@@ -72,9 +79,20 @@ from ..control.motor_slew import MotorSlew
 from ..control.params import ControlParams, control_params, mocap_only_params
 from ..control.small import rot_from_quat
 from ..core.executive import Task, TaskBus, TaskTiming
-from ..core.msgs import ArmState, EePose, Event, MotorCmd, Reference, State, Wrench
+from ..core.msgs import (
+    ArmState,
+    ControlCommand,
+    EePose,
+    Event,
+    MotorCmd,
+    ParameterUpdate,
+    Reference,
+    State,
+    Wrench,
+)
 from ..estimation.health import Flag
 from ..model.robot_model import RobotModel
+from .live_params import SectionUpdates
 
 STATE_STALE, REF_STALE, EE_STALE, ARM_STALE = 1, 2, 4, 8
 NORMAL, INERTIAL_VELOCITY, INERTIAL_ATTITUDE, EMERGENCY = (
@@ -94,6 +112,7 @@ _EYE3 = np.eye(3)
 _EYE3.flags.writeable = False
 _SLEW_QUIET_S = 0.5  # the slew limit's "free" event after this long without holding back
 _FLAG_TEXT = {STATE_STALE: "state", REF_STALE: "ref", EE_STALE: "ee", ARM_STALE: "arm/state"}
+CONTROL_SECTIONS = ("control.position", "control.attitude", "control.arm")  # live (params/set)
 
 
 def is_fresh(msg, t_s: float, stale_s: float) -> bool:
@@ -103,6 +122,7 @@ def is_fresh(msg, t_s: float, stale_s: float) -> bool:
 class ControllerTask(Task):
     name = "controller"
     inputs = ("state", "ee", "ref", "arm/state")
+    requests = ("control/cmd", "params/set")
     outputs = ("wrench", "motors/cmd", "events")
 
     def __init__(
@@ -116,6 +136,7 @@ class ControllerTask(Task):
         super().__init__(timing, name)
         self.model = model
         self.params = control_params(cfg)
+        self.live = SectionUpdates("control", cfg, CONTROL_SECTIONS)
         self.kernels = kernels
         if kernels:
             self.ctl = KernelController(model, self.params)  # warms the kernels up
@@ -153,6 +174,25 @@ class ControllerTask(Task):
         self.pub_wrench = bus.publisher("wrench", Wrench)
         self.pub_motors = bus.publisher("motors/cmd", MotorCmd)
         self.pub_event = bus.publisher("events", Event)
+        self.q_cmd = bus.queue("control/cmd", 8, ControlCommand)
+        self.q_params = bus.queue("params/set", 64, ParameterUpdate)
+
+    def _take_requests(self, t_s: float) -> None:
+        for c in self.q_cmd.drain():
+            if c.action == ControlCommand.RESET_INTEGRALS:
+                self.reset_integrals()
+            else:
+                self._event(t_s, Event.WARNING, f"control/cmd action {c.action}: no such request")
+        ups = self.q_params.drain()
+        if ups:
+            params, errors = self.live.take(ups, control_params)
+            for e in errors:
+                self._event(t_s, Event.WARNING, e)
+            if params is not None:
+                self.set_params(params)
+
+    def _event(self, t_s: float, severity: int, text: str) -> None:
+        self.pub_event.publish(Event(t_s, t_s, severity=severity, source=self.name, text=text[:96]))
 
     def reset_integrals(self) -> None:
         """Zero the integral terms (for the mission: on the ground, before a take-off)."""
@@ -202,6 +242,7 @@ class ControllerTask(Task):
     # ---- one cycle --------------------------------------------------------------------------
 
     def step(self, t_s: float) -> None:
+        self._take_requests(t_s)
         if self._new_params is not None:
             p, self._new_params = self._new_params, None
             self._apply_params(p)

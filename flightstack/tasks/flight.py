@@ -5,13 +5,19 @@ kinematics), ``arm/state`` (the joints held on the ground) and ``motors/state`` 
 emergency bits); publishes ``motors/control`` (START, STOP, EMERGENCY_STOP for the tk3 link)
 and ``events``. The state machine is :mod:`flightstack.control.flight_sequence`.
 
-**One publisher of ``ref``.** The flight task does not publish references: it hands the
-trajectories it generates (ground hold, take-off, landing) and the ones it is given
-(:meth:`FlightTask.fly`, a mission's) to the reference player (:meth:`ReferencePlayerTask.play
-<flightstack.tasks.reference_player.ReferencePlayerTask.play>`), which it must run before in
-the tick; and it resets the controller's integrals when the climb starts
-(:meth:`ControllerTask.reset_integrals`). Those two are method calls on the tasks it is built
-with, like a mission's calls to the player.
+**Bus only.** The flight task calls no other task. It hands every trajectory to play (its own:
+ground hold, take-off, landing; a mission's) to the reference player as a hand-off on
+``traj/play`` (:mod:`flightstack.reference.handoff`), knows what plays from the ``ref``
+samples (``traj_id``, ``finished``), asks the controller to zero its integrals when the climb
+starts (``control/cmd``), and publishes its state on ``flight`` (:class:`FlightStatus`: phase,
+failure, motor fault, busy, the ground height and the reference tip's calibration) at the end
+of every run. It takes requests on ``flight/cmd`` (TAKEOFF, LAND, STOP, EMERGENCY_STOP: the
+mission, the ground station, the daemon's safe stop) and trajectories to fly from the hover
+on ``traj/fly`` (a mission's), all drained at the start of its run: a request published at
+tick k is acted upon at the flight task's first run after k, as the method calls it replaces
+were. A ``traj/fly`` the sequence refuses (wrong phase, wrong start: checked against the
+message's first knot and the last ``ref`` sample) is reported in ``flight.fly_result`` and an
+event, and with ``land_if_refused`` the landing is requested in the same run.
 
 **No trajectory is made in a tick.** Generating one (take-off, landing: the tip model over
 hundreds of knots) and the player's check of it take milliseconds to tens of them. The
@@ -22,9 +28,8 @@ meanwhile, and the sequence sees nothing as *played* while a job is pending. The
 handed to the player at the first cycle after the request that finds it done (on the wall
 clock), or at exactly the next cycle, waiting for it if need be (lockstep: reproducible).
 
-**Commands.** :meth:`FlightTask.command` (TAKEOFF, LAND, STOP, EMERGENCY_STOP) until a
-``flight/command`` topic exists; with ``flight.auto_takeoff`` the sequence flies once by
-itself when ready (``flight.ready_time_s`` of healthy, fresh inputs).
+With ``flight.auto_takeoff`` the sequence flies once by itself when ready
+(``flight.ready_time_s`` of healthy, fresh inputs).
 
 **Stale inputs** (older than ``flight.stale_s``): the stack is not *ready*: no start; during
 the motor start, the start is aborted (STOP). In the air the controller's own stale-state
@@ -53,17 +58,32 @@ from ..control.flight_sequence import (
 from ..control.flight_trajectories import FlightTrajectories, TipModel
 from ..control.propeller_loss import PropellerLossJudge
 from ..core.executive import Task, TaskBus, TaskTiming
-from ..core.msgs import ArmState, EePose, Event, MotorControl, MotorState, State
+from ..core.msgs import (
+    ArmState,
+    ControlCommand,
+    EePose,
+    Event,
+    FlightCommand,
+    FlightStatus,
+    MotorControl,
+    MotorState,
+    Reference,
+    State,
+    TrajectoryHandoff,
+)
 from ..core.worker import Job, Worker
 from ..model.arm import joint_pos_from_motor
 from ..model.robot_model import RobotModel
+from ..reference.check import check_trajectory
 from ..reference.generators import MotionLimits
+from ..reference.handoff import HandoffWriter, first_knot, load, relay
 from ..reference.trajectory import Trajectory, TrajectoryError
-from .controller import ControllerTask, is_fresh
-from .reference_player import ReferencePlayerTask
+from .controller import is_fresh
+from .reference_player import ref_point
 
 SPINNING, EMERGENCY = 0x20, 0x80  # MotorState.status bits
 JOB_TIMEOUT_S = 30.0  # lockstep: a job that takes longer is a fault, not a wait
+_NAN = math.nan
 
 
 class _Generation:
@@ -76,6 +96,24 @@ class _Generation:
 
     def make(self) -> Trajectory:
         return self.fn(*self.args)
+
+
+class _Given:
+    """A trajectory handed over on ``traj/fly``, not loaded yet: its first knot is the
+    message's (the sequence's start check), the rest is loaded on the worker."""
+
+    __slots__ = ("msg",)
+
+    def __init__(self, msg: TrajectoryHandoff):
+        self.msg = msg
+
+    def knot(self, i: int):
+        if i != 0:
+            raise IndexError("a hand-off not loaded yet has only its first knot")
+        return first_knot(self.msg)
+
+    def make(self) -> Trajectory:
+        return load(self.msg)
 
 
 class _DeferredTrajectories:
@@ -101,8 +139,9 @@ class _DeferredTrajectories:
 
 class FlightTask(Task):
     name = "flight"
-    inputs = ("state", "ee", "arm/state", "motors/state")
-    outputs = ("motors/control", "events")
+    inputs = ("state", "ee", "arm/state", "motors/state", "ref")
+    requests = ("flight/cmd", "traj/fly")
+    outputs = ("motors/control", "events", "flight", "traj/play", "control/cmd")
 
     def __init__(
         self,
@@ -111,10 +150,9 @@ class FlightTask(Task):
         cfg: FlightConfig,
         control_cfg,
         ramp_up_s: float,
-        player: ReferencePlayerTask,
-        controller: ControllerTask | None,
         worker: Worker,
         lockstep: bool,
+        handoff_dir: str = "",
         name: str | None = None,
     ):
         super().__init__(timing, name)
@@ -124,10 +162,9 @@ class FlightTask(Task):
             cfg.propeller_loss_current_ratio, cfg.propeller_loss_s, cfg.propeller_loss_speed_min_hz
         )
         self._t_motors = math.nan
-        self.player = player
-        self.controller = controller
         self.worker = worker
         self.lockstep = lockstep
+        self.handoffs = HandoffWriter(TrajectoryHandoff.FLIGHT, handoff_dir)
         self._job: Job | None = None  # the trajectory being made or checked
         self.jobs_late = 0  # wall clock: cycles that found the job not done yet
         ref = control_cfg.reference
@@ -157,7 +194,9 @@ class FlightTask(Task):
                 )
             ),
         )
-        self._given: Trajectory | None = None  # the trajectory last handed to the player
+        self._given_id = 0  # traj_id of the trajectory last handed to the player
+        self._fly_id = 0  # the last traj/fly taken up, and what became of it
+        self._fly_result = FlightStatus.FLY_NONE
         self._zero3 = np.zeros(3)
 
     def setup(self, bus: TaskBus) -> None:
@@ -165,64 +204,81 @@ class FlightTask(Task):
         self.sub_ee = bus.latest("ee", EePose)
         self.sub_arm = bus.latest("arm/state", ArmState)
         self.sub_motors = bus.latest("motors/state", MotorState)
+        self.sub_ref = bus.latest("ref", Reference)
+        self.q_cmd = bus.queue("flight/cmd", 16, FlightCommand)
+        self.q_fly = bus.queue("traj/fly", 4, TrajectoryHandoff)
         self.pub_control = bus.publisher("motors/control", MotorControl)
         self.pub_event = bus.publisher("events", Event)
-
-    # ---- requests (the flight/command topic, later) -----------------------------------------
+        self.pub_status = bus.publisher("flight", FlightStatus)
+        self.pub_play = bus.publisher("traj/play", TrajectoryHandoff)
+        self.pub_ctl = bus.publisher("control/cmd", ControlCommand)
 
     @property
     def phase(self) -> Phase:
         return self.seq.phase
 
     @property
-    def tip_offset_W(self) -> np.ndarray:
-        """The tip's offset from the rigid kinematics measured on the ground (W, m)."""
-        return self.seq.tip_offset_W
-
-    @property
     def tip(self) -> TipModel:
-        """The reference tip of the nominal elastic arm, calibrated on the ground: a mission's
-        trajectory gets the sequence's own tip with ``tip.apply(trajectory)``."""
+        """The reference tip of the nominal elastic arm, calibrated on the ground (its
+        calibration goes out on ``flight.tip_residual_R``)."""
         return self.seq.traj.tip
-
-    def command(self, cmd: Command) -> None:
-        self.seq.command(cmd)
-
-    def fly(self, traj: Trajectory) -> None:
-        """Play ``traj`` from the hover; it must start at the pose held. Raises
-        TrajectoryError (wrong phase, wrong start; the player's checks come after the next
-        cycle and, if they fail, the hover is kept)."""
-        self.seq.fly(traj, self.player.last)
-
-    @property
-    def busy(self) -> bool:
-        """A trajectory is being made or checked (nothing counts as played meanwhile)."""
-        return self._job is not None
 
     # ---- one cycle --------------------------------------------------------------------------
 
     def step(self, t_s: float) -> None:
+        self._take_requests(t_s)
         inputs = self._inputs(t_s)  # nothing is played while a job is pending
         job, self._job = self._job, None
         out = self.seq.step(inputs)
         if job is not None and out.play is None:  # a newer request replaces an older one
             out = self._hand_over(t_s, job, out)
         if out.play is not None:
-            self._job = self.worker.submit("flight trajectory", self._prepare, out.play)
-        if out.reset_integrals and self.controller is not None:
-            self.controller.reset_integrals()
+            play = out.play
+            tid = play.msg.traj_id if isinstance(play, _Given) else self.handoffs.next_id()
+            self._job = self.worker.submit("flight trajectory", self._prepare, play, tid)
+        if out.reset_integrals:
+            self.pub_ctl.publish(
+                ControlCommand(t_s, t_s, action=ControlCommand.RESET_INTEGRALS, source=self.name)
+            )
         if out.motor is not Motor.NONE:
             self.pub_control.publish(MotorControl(t_s, t_s, action=int(out.motor)))
         self._emit(t_s, out.events)
+        self._publish_status(t_s)
 
-    def _prepare(self, play: Trajectory | _Generation) -> Trajectory:
-        """On the worker: make the trajectory if it is a request, then check it."""
-        traj = play.make() if isinstance(play, _Generation) else play
-        self.player.check(traj)
-        return traj
+    def _take_requests(self, t_s: float) -> None:
+        """``flight/cmd`` then ``traj/fly``, in the order sent."""
+        for c in self.q_cmd.drain():
+            try:
+                cmd = Command(c.action)
+            except ValueError:
+                self._event(t_s, Event.WARNING, f"flight/cmd action {c.action} from "
+                            f"{c.source!r}: no such command")  # fmt: skip
+                continue
+            self.seq.command(cmd)
+        for h in self.q_fly.drain():
+            self._fly_id = h.traj_id
+            try:
+                self.seq.fly(_Given(h), ref_point(self.sub_ref.get()))
+            except TrajectoryError as e:
+                self._fly_result = FlightStatus.FLY_REFUSED
+                self._event(t_s, Event.ERROR, f"trajectory {h.traj_id:#x} refused: {e}")
+                if h.land_if_refused:
+                    self.seq.command(Command.LAND)
+                continue
+            self._fly_result = FlightStatus.FLY_TAKEN
+
+    def _prepare(self, play, traj_id: int) -> TrajectoryHandoff:
+        """On the worker: make (or load) the trajectory, check it, write its hand-off."""
+        traj = play.make()
+        problems = check_trajectory(self.model, traj)
+        if problems:
+            raise TrajectoryError("trajectory refused: " + "; ".join(problems))
+        if isinstance(play, _Given):  # the sender's file: passed on as it is
+            return relay(play.msg, traj, 0.0)
+        return self.handoffs.write(traj, traj_id)
 
     def _hand_over(self, t_s: float, job: Job, out: FlightOutput) -> FlightOutput:
-        """Give the job's trajectory to the player, if done (lockstep: wait for it)."""
+        """Hand the job's trajectory to the player, if done (lockstep: wait for it)."""
         if self.lockstep:  # a wait the wall clock does not have: not this task's cost
             t0 = time.perf_counter()
             if not job.wait(JOB_TIMEOUT_S):
@@ -233,29 +289,54 @@ class FlightTask(Task):
             self._job = job
             return out
         try:
-            traj = job.result()
+            msg = job.result()
         except TrajectoryError as e:
             self._emit(t_s, out.events)
             return self.seq.refused(t_s, str(e))
-        self.player.queue(traj)
-        self._given = traj
+        msg.t_pub_s = msg.t_sample_s = t_s  # made on the worker, published first here
+        self.pub_play.publish(msg)
+        self._given_id = msg.traj_id
         return out
+
+    def _publish_status(self, t_s: float) -> None:
+        seq = self.seq
+        g = seq.ground
+        self.pub_status.publish(
+            FlightStatus(
+                t_s,
+                t_s,
+                phase=seq.phase.value,
+                failure=seq.failure[:96],
+                motor_fault=seq.motor_fault[:32],
+                busy=self._job is not None,
+                ground_z_m=float(g.p_W_R[2]) if g is not None else _NAN,
+                tip_residual_R=seq.traj.tip.residual_R,
+                fly_id=self._fly_id,
+                fly_result=self._fly_result,
+            )
+        )
 
     def _inputs(self, t_s: float) -> FlightInputs:
         stale = self.cfg.stale_s
-        st, ee, arm, mot = (
+        st, ee, arm, mot, ref = (
             self.sub_state.get(),
             self.sub_ee.get(),
             self.sub_arm.get(),
             self.sub_motors.get(),
+            self.sub_ref.get(),
         )
         state_ok = is_fresh(st, t_s, stale) and st.healthy
         ee_ok = is_fresh(ee, t_s, stale) and ee.mocap_age_s <= stale
         arm_ok = is_fresh(arm, t_s, stale) and arm.ok
         motors_ok = is_fresh(mot, t_s, stale)
         status = mot.status if mot is not None else np.zeros(6, dtype=np.uint8)
-        p = self.player
-        played = self._job is None and self._given is not None and p.has_played(self._given)
+        played = (
+            self._job is None
+            and self._given_id != 0
+            and ref is not None
+            and ref.traj_id == self._given_id
+            and ref.finished
+        )
         return FlightInputs(
             t_s=t_s,
             ready=bool(state_ok and ee_ok and arm_ok),
@@ -269,7 +350,7 @@ class FlightTask(Task):
             motor_emergency=bool(np.any(status & EMERGENCY)) if motors_ok else False,
             propeller_lost=self._propeller_lost(t_s, mot) if motors_ok else 0,
             played=played,
-            last_ref=p.last,
+            last_ref=ref_point(ref),
         )
 
     def _propeller_lost(self, t_s: float, mot: MotorState) -> int:
@@ -280,11 +361,12 @@ class FlightTask(Task):
             self.propeller_judge.update(mot.t_sample_s, mot.prop_speed_hz, mot.current_a)
         return self.propeller_judge.lost
 
+    def _event(self, t_s: float, severity: int, text: str) -> None:
+        self.pub_event.publish(Event(t_s, t_s, severity=severity, source=self.name, text=text[:96]))
+
     def _emit(self, t_s: float, events: list[tuple[int, str]]) -> None:
         for severity, text in events:
-            self.pub_event.publish(
-                Event(t_s, t_s, severity=severity, source=self.name, text=text[:96])
-            )
+            self._event(t_s, severity, text)
         events.clear()
 
 

@@ -10,15 +10,19 @@ requires to have publishers). It reads the bus it is given (``ctx.bus``):
   ``events`` (forwarded as STATUSTEXT);
 
 and declares its outputs: ``events`` (what the link did: parameter changes, refusals),
-``health`` (component ``gcs``), and ``mission/cmd`` once ``core/msgs.py`` defines the command
-message (:mod:`flightstack.gcs.commands`).
+``health`` (component ``gcs``), ``mission/cmd`` (:mod:`flightstack.gcs.commands`),
+``flight/cmd`` and ``params/set``; and reads the flight sequence's state on ``flight``.
 
 Where commands go, in this order: to a running mission (someone publishes ``mission``) on
-``mission/cmd``; else to the flight task, by its ``command`` method, with the phase rules of
-:mod:`flightstack.gcs.flight_link` deciding the COMMAND_ACK (the sequence may still refuse a
+``mission/cmd``; else, if a flight task runs in this daemon (``tasks.flight``), on
+``flight/cmd``, with the phase rules of :mod:`flightstack.gcs.flight_link` deciding the
+COMMAND_ACK from the phase the flight task last published (the sequence may still refuse a
 take-off whose inputs are not ready: it says so in an event, forwarded as STATUSTEXT); else
-TEMPORARILY_REJECTED with an event saying why. While the flight task's motors are on, the
-vehicle counts as armed (HEARTBEAT, and no signing key change).
+TEMPORARILY_REJECTED with an event saying why. While the flight sequence's motors are on,
+the vehicle counts as armed (HEARTBEAT, and no signing key change).
+
+Parameters: a PARAM_SET accepted (range, and the checks of :mod:`flightstack.gcs.live`) goes
+out on ``params/set`` in the same run; the tasks that apply it take it at their next run.
 
 Each run reads the socket without blocking, answers, and sends the telemetry that is due: the
 cost is this task's execution time in ``health/task/gcs``.
@@ -27,10 +31,11 @@ cost is this task's execution time in ``health/task/gcs``.
 from __future__ import annotations
 
 from ..config.gcs import GcsConfig
-from ..control.flight_sequence import MOTORS_ON
+from ..config.inspection import load_checked_calibration
+from ..control.flight_sequence import MOTORS_ON, Phase
 from ..core.bus import Bus
 from ..core.executive import Task, TaskBus, TaskTiming
-from ..core.msgs import ComponentHealth, Event
+from ..core.msgs import ComponentHealth, Event, FlightCommand, FlightStatus, ParameterUpdate
 from ..gcs.commands import TOPIC as COMMAND_TOPIC
 from ..gcs.commands import OperatorCommand, bus_message_class
 from ..gcs.flight_link import flight_request
@@ -57,6 +62,7 @@ REFUSALS = 1  # health flag: packets or commands were refused in the last period
 class GcsTask(Task):
     name = "gcs"
     inputs = ()  # observes the topics of LATEST, `health` and `events` (module docstring)
+    requests = ("flight",)
     shutdown_last = True  # after the others: their last events still reach the operator
 
     def __init__(
@@ -66,23 +72,29 @@ class GcsTask(Task):
         bus: Bus,
         key_file: str = "",
         health_period_s: float = 1.0,
-        flight=None,
+        hover_height_m: float | None = None,
         name: str | None = None,
     ):
+        """``hover_height_m``: a flight task runs in this daemon, its ``flight.hover_height_m``
+        (commands go to it while no mission runs); None: none runs."""
         super().__init__(timing, name)
         self.server = server
-        self.flight = flight  # FlightTask (phase, cfg.hover_height_m, command()) or None
+        self.hover_height_m = hover_height_m
         self.bus = bus
         self.key_file = key_file
         self.health_period_s = health_period_s
         self.cmd_cls = bus_message_class()
-        self.outputs = ("events", "health") + ((COMMAND_TOPIC,) if self.cmd_cls else ())
+        self.outputs = ("events", "health", "flight/cmd", "params/set") + (
+            (COMMAND_TOPIC,) if self.cmd_cls else ()
+        )
         self.view = VehicleView()
         self.commands: list[OperatorCommand] = []  # accepted, for tools and tests
         self.live: LiveParameters | None = None  # what applies the parameters (factory)
         self._reload = False
         self._next_health = 0.0
         self._refused_mark = 0
+        self._flight_seq = 0
+        self._param_seq = 0
         server.on_command = self._on_command
         server.phase_step_s = 1.0 / timing.rate_hz
 
@@ -90,6 +102,9 @@ class GcsTask(Task):
         self.pub_events = bus.publisher("events", Event)
         self.pub_health = bus.publisher("health", ComponentHealth)
         self.pub_cmd = bus.publisher(COMMAND_TOPIC, self.cmd_cls) if self.cmd_cls else None
+        self.pub_flight = bus.publisher("flight/cmd", FlightCommand)
+        self.pub_params = bus.publisher("params/set", ParameterUpdate)
+        self.sub_flight = bus.latest("flight", FlightStatus)
         self.subs = {k: self.bus.latest(t) for k, t in LATEST.items()}
         self.q_health = self.bus.queue("health", 64)
         self.q_events = self.bus.queue("events", 64)
@@ -106,13 +121,14 @@ class GcsTask(Task):
         for h in self.q_health.drain():
             v.components[h.component] = h
         v.refresh()
-        if self.flight is not None and self.flight.phase in MOTORS_ON:
+        if self.hover_height_m is not None and self._flight_phase() in MOTORS_ON:
             v.armed = True
         if self._reload:
             self._reload = False
             self._reload_key()
         srv = self.server
         srv.poll(v)
+        self._publish_params(t_s)
         srv.send_due(v)
         srv.send_events(self.q_events.drain(), t_s)
         for e in srv.events_out:
@@ -122,10 +138,26 @@ class GcsTask(Task):
             self._next_health = t_s + self.health_period_s
             self._report(t_s)
 
+    def _flight_phase(self) -> Phase:
+        f = self.sub_flight.get()
+        return Phase(f.phase) if f is not None else Phase.IDLE
+
+    def _publish_params(self, t_s: float) -> None:
+        """The parameters accepted in this run, on ``params/set``, in the order set."""
+        live = self.live
+        if live is None or not live.outbox:
+            return
+        for path, value in live.outbox:
+            self._param_seq += 1
+            self.pub_params.publish(
+                ParameterUpdate(t_s, t_s, path=path, value=float(value), seq=self._param_seq)
+            )
+        live.outbox.clear()
+
     def _on_command(self, cmd: OperatorCommand) -> int:
         if self.pub_cmd is not None and self.bus.has_publisher("mission"):
             return self._to_mission(cmd)
-        if self.flight is not None:
+        if self.hover_height_m is not None:
             return self._to_flight(cmd)
         why = "no mission command message" if self.pub_cmd is None else "no mission running"
         self._event(Event.WARNING, f"{cmd.name} not carried out: {why}")
@@ -149,10 +181,13 @@ class GcsTask(Task):
         return mv.MAV_RESULT_ACCEPTED
 
     def _to_flight(self, cmd: OperatorCommand) -> int:
-        f = self.flight
-        request, result, text = flight_request(cmd, f.phase, f.cfg.hover_height_m)
+        request, result, text = flight_request(cmd, self._flight_phase(), self.hover_height_m)
         if request is not None:
-            f.command(request)
+            self._flight_seq += 1
+            t = self.view.t_s
+            self.pub_flight.publish(
+                FlightCommand(t, t, action=int(request), seq=self._flight_seq, source=cmd.source)
+            )
         accepted = result == mv.MAV_RESULT_ACCEPTED
         if accepted:
             self.commands.append(cmd)
@@ -215,24 +250,24 @@ def build_server(cfg: GcsConfig, store) -> GcsServer:
 def make_gcs_task(ctx, timing: TaskTiming) -> GcsTask:
     """Factory for ``app.TASK_FACTORIES['gcs']`` (needs ``ctx.bus``).
 
-    The parameters the running tasks apply become live here (:mod:`flightstack.gcs.live`):
-    the control gains if a ``controller`` (and ``arm_control``) runs, the EC thresholds if
-    the ``ec`` task does; the others stay read-only.
+    The parameters the tasks of this daemon apply become live here (:mod:`flightstack.gcs.
+    live`): the control gains if a ``controller`` (and ``arm_control``) runs, the EC
+    thresholds if the ``ec`` task does (checked against the calibration file it loads); the
+    others stay read-only.
     """
     cfg: GcsConfig = ctx.cfg.gcs
+    tasks = ctx.cfg.tasks
     store = shared_parameters(ctx)
     name = f"ground-station link (udp {cfg.link.bind_host}:{cfg.link.bind_port})"
     server = ctx._driver(name, lambda: build_server(cfg, store))
-    flight = ctx.task("flight", required=False)  # commands go to it while no mission runs
-    task = GcsTask(timing, server, ctx.bus, cfg.signing.key_file, flight=flight)
+    hover = ctx.cfg.flight.hover_height_m if "flight" in tasks else None
+    task = GcsTask(timing, server, ctx.bus, cfg.signing.key_file, hover_height_m=hover)
     live = LiveParameters(store, ctx.cfg)
-    controller = ctx.task("controller", required=False)
-    arm_control = ctx.task("arm_control", required=False)
-    if controller is not None or arm_control is not None:
+    if "controller" in tasks or "arm_control" in tasks:
         live.model = ctx.model()
-        live.control(controller, arm_control)
-    ec = ctx.task("ec", required=False)
-    if ec is not None:
-        live.inspection(ec)
+        live.control("controller" in tasks, "arm_control" in tasks)
+    if "ec" in tasks:
+        insp = ctx.cfg.inspection
+        live.inspection(load_checked_calibration(insp.calibration_file, insp))
     task.live = live
     return task

@@ -1,20 +1,26 @@
 """The mission task (50 Hz): runs the inspection mission and its failsafes.
 
-Binds :mod:`flightstack.mission` to the bus. It reads ``state``, ``ref`` (the segment
-being played), ``ec/features`` (contact), ``arm/state``, ``imu``, ``mocap/othex``, ``ec/raw``
-and ``battery`` (ages and link rates), observes ``health/executive`` (overruns), the
-logger's reports on ``health`` (the flight log: preflight refuses a start while it cannot be
-written, and a write failure in flight is the failsafe "log write failed" or, with
-``mission.failsafe.log_failure: continue``, a warning) and the operator's ``mission/cmd`` on
-the daemon's bus (published by the ground-station task when there is one, so they are not
-declared inputs), and publishes ``mission`` (phase, active failsafe) and ``events``.
+Binds :mod:`flightstack.mission` to the bus. It reads ``state``, ``ref`` (the hand-off and
+segment being played, its time), ``flight`` (the flight sequence's phase, failure, motor
+fault, busy, ground height and reference tip), ``ec/features`` (contact), ``arm/state``,
+``imu``, ``mocap/othex``, ``ec/raw`` and ``battery`` (ages and link rates); its requests are
+the operator's ``mission/cmd`` (the ground station; STOP is the daemon's safe stop: the
+abort "stop requested"), ``health/executive`` (overruns) and the logger's reports on
+``health`` (the flight log: preflight refuses a start while it cannot be written, and a
+write failure in flight is the failsafe "log write failed" or, with
+``mission.failsafe.log_failure: continue``, a warning). It publishes ``mission`` (phase,
+active failsafe) and ``events``.
 
-It acts through the flight task, like the flight task acts through the player:
-``FlightTask.command`` (take-off, land, stop) and ``FlightTask.fly`` (the transfer, the plan,
-a re-approach, a failsafe's retreat; trajectories built by :mod:`flightstack.mission.maneuvers`).
-A maneuver's trajectory is made on the daemon's worker (:mod:`flightstack.core.worker`), never
-inside a tick, and handed to the flight task at a later cycle (the next one in lockstep);
-nothing counts as played meanwhile.
+It acts through the flight task by the bus, like the flight task acts through the player:
+``flight/cmd`` (take-off, land) and ``traj/fly`` (the transfer, the plan, a re-approach, a
+failsafe's retreat; trajectories built by :mod:`flightstack.mission.maneuvers`, handed over
+as :mod:`flightstack.reference.handoff` files). A maneuver's trajectory is made (and its file
+written) on the daemon's worker (:mod:`flightstack.core.worker`), never inside a tick, and
+published at a later cycle (the next one in lockstep); the flight task takes it at its next
+run. Nothing counts as played meanwhile: *played* is the ``ref`` samples' ``traj_id`` being
+the hand-off's and ``finished``, with the flight task not ``busy``. A hand-off the flight
+task refuses (``flight.fly_result``) is reported at the next run and the trajectory before
+it stays the mission's; a retreat is sent ``land_if_refused``: the flight task lands at once.
 
 **The plan** is read from ``mission.plan_file`` (written by ``flightstack plan``) or, when
 that is empty, planned at start-up from ``mission.mission_file`` (about 1.5 s, before the
@@ -33,7 +39,8 @@ import numpy as np
 
 from ..config.mission import MissionConfig, pipe_text
 from ..config.mission_run import MissionRunConfig
-from ..control.flight_sequence import MOTORS_ON, Command
+from ..control.flight_sequence import MOTORS_ON, Command, Phase
+from ..control.flight_trajectories import TipModel
 from ..core.bus import Bus
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import (
@@ -44,12 +51,15 @@ from ..core.msgs import (
     EcRaw,
     Event,
     ExecutiveStats,
+    FlightCommand,
+    FlightStatus,
     Imu,
     MissionCommand,
     MissionStatus,
     MocapPose,
     Reference,
     State,
+    TrajectoryHandoff,
 )
 from ..core.worker import Job, Worker
 from ..estimation.health import Flag
@@ -77,9 +87,10 @@ from ..mission.monitor import (
 from ..planning.pipe import Pipe
 from ..reference.check import check_trajectory
 from ..reference.generators import MotionLimits
+from ..reference.handoff import HandoffWriter, stamped
 from ..reference.trajectory import Trajectory, TrajectoryError
 from .controller import is_fresh
-from .flight import FlightTask
+from .reference_player import ref_point
 
 IMU_FAULT = int(Flag.IMU_FAULT)  # the state is the IMU-free estimate (estimation/imu_fault.py)
 
@@ -116,8 +127,10 @@ class MissionTask(Task):
         "mocap/ee",
         "ec/raw",
         "battery",
+        "flight",
     )
-    outputs = ("mission", "events")
+    requests = ("mission/cmd", "health", "health/executive")
+    outputs = ("mission", "events", "flight/cmd", "traj/fly")
 
     def __init__(
         self,
@@ -126,7 +139,6 @@ class MissionTask(Task):
         cfg: MissionRunConfig,
         mission: MissionConfig,
         plan: LoadedPlan,
-        flight: FlightTask,
         bus: Bus,
         limits: MotionLimits,
         sample_hz: float,
@@ -138,6 +150,7 @@ class MissionTask(Task):
         lockstep: bool = True,
         name: str | None = None,
         log_expected: bool = False,
+        handoff_dir: str = "",
     ):
         """``log_expected``: the daemon runs a logger, whose reports the preflight requires."""
         super().__init__(timing, name)
@@ -151,8 +164,10 @@ class MissionTask(Task):
         self.cfg = cfg
         self.mission = mission
         self.plan = plan
-        self.flight = flight
-        self.bus = bus
+        self.model = model
+        self.bus = bus  # for the topics' counters (link rates)
+        self.handoffs = HandoffWriter(TrajectoryHandoff.MISSION, handoff_dir)
+        self._cmd_seq = 0
         self.gen = Generators(model, limits, sample_hz)
         self.expected_hz = expected_hz
         self.calibration_loaded = calibration_loaded
@@ -178,8 +193,11 @@ class MissionTask(Task):
         self.rates = LinkRates(cfg.preflight.window_s)
         self._status_key: tuple | None = None  # (phase, failsafe, armed) last published
         self._next_status_s = -INF
-        self._flying: Trajectory | None = None  # the trajectory last handed to the flight task
+        self._flying = 0  # traj_id of the trajectory last handed to the flight task
         self._plan_offset: float | None = None  # t in _flying - t in the plan, plan parts only
+        # the hand-off sent and not yet taken up: (traj_id, maneuver, _flying and offset before)
+        self._sent: tuple[int, Maneuver, int, float | None] | None = None
+        self._flight: FlightStatus | None = None  # the flight task's last status
         self._mocap_t = -INF  # capture time of the last tracked vehicle MoCap
         self._mocap_ee_t = -INF  # ... and of the end-effector's
         self._exec_last: tuple[int, int] | None = None
@@ -203,11 +221,45 @@ class MissionTask(Task):
             "ec_raw": bus.latest("ec/raw", EcRaw),
             "battery": bus.latest("battery", Battery),
         }
-        self.sub_exec = self.bus.latest("health/executive", ExecutiveStats)
-        self.q_health = self.bus.queue("health", 64, ComponentHealth)
-        self.q_cmd = self.bus.queue("mission/cmd", 8, MissionCommand)
+        self.sub_flight = bus.latest("flight", FlightStatus)
+        self.sub_exec = bus.latest("health/executive", ExecutiveStats)
+        self.q_health = bus.queue("health", 64, ComponentHealth)
+        self.q_cmd = bus.queue("mission/cmd", 8, MissionCommand)
         self.pub_status = bus.publisher("mission", MissionStatus)
         self.pub_event = bus.publisher("events", Event)
+        self.pub_flight = bus.publisher("flight/cmd", FlightCommand)
+        self.pub_fly = bus.publisher("traj/fly", TrajectoryHandoff)
+
+    # ---- the flight task, as its status says ------------------------------------------------
+
+    @property
+    def flight_phase(self) -> Phase:
+        """The flight sequence's phase (idle before its first status)."""
+        f = self._flight
+        return Phase(f.phase) if f is not None else Phase.IDLE
+
+    def _flight_command(self, t_s: float, cmd: Command) -> None:
+        self._cmd_seq += 1
+        self.pub_flight.publish(
+            FlightCommand(t_s, t_s, action=int(cmd), seq=self._cmd_seq, source=self.name)
+        )
+
+    def _tip(self) -> TipModel:
+        """The flight sequence's reference tip, as calibrated on the ground."""
+        tip = TipModel(self.model)
+        if self._flight is not None:
+            tip.residual_R = self._flight.tip_residual_R.copy()
+        return tip
+
+    def _check_handoff(self, t_s: float) -> None:
+        """The hand-off sent, taken up or refused by the flight task since."""
+        f, sent = self._flight, self._sent
+        if sent is None or f is None or f.fly_id != sent[0]:
+            return
+        self._sent = None
+        if f.fly_result == FlightStatus.FLY_REFUSED:
+            _, maneuver, self._flying, self._plan_offset = sent
+            self._event(t_s, Event.ERROR, f"{maneuver.value} refused by the flight task")
 
     # ---- one cycle --------------------------------------------------------------------------
 
@@ -220,13 +272,10 @@ class MissionTask(Task):
         """The mission has commanded the take-off and is not over."""
         return self.machine.phase not in (MissionPhase.WAITING, MissionPhase.PREFLIGHT, *FINAL)
 
-    def abort(self, why: str) -> None:
-        """Abort as the operator would, ``why`` the reason (the daemon's safe stop: "stop
-        requested"); acted on at the next run."""
-        self._stop = why
-
     def step(self, t_s: float) -> None:
         m = self.machine
+        self._flight = self.sub_flight.get()
+        self._check_handoff(t_s)
         if not self._announced:  # the log says what was planned (metrics: passes expected)
             self._announced = True
             self._event(t_s, Event.INFO, self._plan_text())
@@ -245,17 +294,23 @@ class MissionTask(Task):
         self._take_maneuver(t_s)
         segment, plan_t = self._segment(t_s)
         preflight = m.phase is MissionPhase.PREFLIGHT
-        ops = tuple(OPERATOR[c.action] for c in self.q_cmd.drain() if c.action in OPERATOR)
+        cmds = self.q_cmd.drain()
+        if any(c.action == MissionCommand.STOP for c in cmds):
+            self._stop = "stop requested"  # the daemon's safe stop
+        ops = tuple(OPERATOR[c.action] for c in cmds if c.action in OPERATOR)
         ops, self._requests = ops + tuple(self._requests), []
+        f, ref = self._flight, self.sub["ref"].get()
         out = m.step(
             MissionInputs(
                 t_s=t_s,
-                flight=self.flight.phase,
-                flight_failure=self.flight.seq.failure,
+                flight=self.flight_phase,
+                flight_failure=f.failure if f is not None else "",
                 played=self._job is None
-                and not self.flight.busy
-                and self._flying is not None
-                and self.flight.player.has_played(self._flying),
+                and not (f is not None and f.busy)
+                and self._flying != 0
+                and ref is not None
+                and ref.traj_id == self._flying
+                and ref.finished,
                 segment=segment,
                 plan_time_s=plan_t,
                 preflight_failures=self._preflight(t_s) if preflight else (),
@@ -269,7 +324,7 @@ class MissionTask(Task):
         if out.maneuver is not None:
             self._fly(t_s, out.maneuver, out.resume_at_s, out.descend, out.fold_arm)
         if out.flight is not None:
-            self.flight.command(out.flight)
+            self._flight_command(t_s, out.flight)
         for severity, text in out.events:
             self._event(t_s, severity, text)
         self._publish_status(t_s)
@@ -280,7 +335,7 @@ class MissionTask(Task):
         process (``flightstack sitl``'s progress line) costs the loop a Zenoh put 10 times a
         second, not 50 (a put costs ~100 us of the daemon's CPU)."""
         m = self.machine
-        key = (m.phase, m.abort_reason, self.flight.phase in MOTORS_ON)
+        key = (m.phase, m.abort_reason, self.flight_phase in MOTORS_ON)
         if key == self._status_key and t_s < self._next_status_s:
             return
         self._status_key, self._next_status_s = key, t_s + STATUS_PERIOD_S
@@ -362,7 +417,7 @@ class MissionTask(Task):
             stall_s=self._stall_s,
             exec_report_t_s=self._exec_report_t,
             log_failed=log_failed(self._log),
-            motor_fault=self.flight.seq.motor_fault,
+            motor_fault=self._flight.motor_fault if self._flight is not None else "",
             motor_stream_low=self._motor_stream_low,
             imu_fault=st is not None and bool(st.flags & IMU_FAULT),
         )
@@ -405,16 +460,14 @@ class MissionTask(Task):
     def _segment(self, t_s: float) -> tuple[str | None, float | None]:
         """The segment being played and its plan time, if it is the mission's trajectory."""
         ref = self.sub["ref"].get()
-        player = self.flight.player
-        if self._flying is None or player.trajectory is not self._flying or ref is None:
+        if self._flying == 0 or ref is None or ref.traj_id != self._flying:
             return None, None
         name = OWN_SEGMENTS.get(ref.segment) or self.plan.segment_names.get(ref.segment)
         if name is None:
             return None, None
         plan_t = None
         if self._plan_offset is not None and ref.segment not in OWN_SEGMENTS:
-            t_traj = ref.t_sample_s - player.t_start_s + self._flying.t0_s
-            plan_t = t_traj - self._plan_offset
+            plan_t = ref.t_traj_s - self._plan_offset
         return name, plan_t
 
     # ---- what the machine asks --------------------------------------------------------------
@@ -423,14 +476,16 @@ class MissionTask(Task):
         self, t_s: float, maneuver: Maneuver, resume_at_s: float, descend: bool, fold: bool
     ) -> None:
         """Start making the maneuver's trajectory on the worker (a newer one replaces it)."""
-        held = self.flight.player.last
+        held = ref_point(self.sub["ref"].get())
         if held is None:
             self._event(t_s, Event.ERROR, f"{maneuver.value}: no reference held")
             return
         touchdown = self._touchdown_z() if descend else None
+        traj_id = self.handoffs.next_id()
         job = self.worker.submit(
-            maneuver.value, self._make, maneuver, held, resume_at_s, touchdown, fold
-        )
+            maneuver.value, self._make, maneuver, held, resume_at_s, touchdown, fold,
+            self._tip(), traj_id,
+        )  # fmt: skip
         self._job = (maneuver, job)
 
     def _take_maneuver(self, t_s: float) -> None:
@@ -450,14 +505,15 @@ class MissionTask(Task):
             return
         self._job = None
         try:
-            traj, offset = job.result()
-            self.flight.fly(traj)
+            msg, offset = job.result()
         except TrajectoryError as e:
             self._event(t_s, Event.ERROR, f"{maneuver.value} refused: {e}")
             if maneuver is Maneuver.RETREAT:  # the vehicle lands from where it is
-                self.flight.command(Command.LAND)
+                self._flight_command(t_s, Command.LAND)
             return
-        self._flying, self._plan_offset = traj, offset
+        self.pub_fly.publish(stamped(msg, t_s))
+        self._sent = (msg.traj_id, maneuver, self._flying, self._plan_offset)
+        self._flying, self._plan_offset = msg.traj_id, offset
 
     def _make(
         self,
@@ -466,12 +522,29 @@ class MissionTask(Task):
         resume_at_s: float,
         touchdown_z: float | None,
         fold: bool,
+        tip: TipModel,
+        traj_id: int,
+    ) -> tuple[TrajectoryHandoff, float | None]:
+        """On the worker: the maneuver's trajectory (its hand-off written) and its offset in
+        the plan."""
+        traj, offset = self._trajectory(maneuver, held, resume_at_s, touchdown_z, fold, tip)
+        retreat_ = maneuver is Maneuver.RETREAT  # refused: the vehicle lands from where it is
+        return self.handoffs.write(traj, traj_id, land_if_refused=retreat_), offset
+
+    def _trajectory(
+        self,
+        maneuver: Maneuver,
+        held,
+        resume_at_s: float,
+        touchdown_z: float | None,
+        fold: bool,
+        tip: TipModel,
     ) -> tuple[Trajectory, float | None]:
-        """On the worker: the maneuver's trajectory and its offset in the plan (pure)."""
+        """The maneuver's trajectory and its offset in the plan (pure)."""
         g, plan = self.gen, self.plan.trajectory
         offset: float | None = None
         if maneuver is Maneuver.TRANSFER:
-            traj = transfer(g, self.flight.tip, held, plan)
+            traj = transfer(g, tip, held, plan)
         elif maneuver is Maneuver.PLAN:
             traj, offset = plan, 0.0
         elif maneuver is Maneuver.REAPPROACH:
@@ -481,7 +554,7 @@ class MissionTask(Task):
             fs = self.cfg.failsafe
             traj = retreat(
                 g,
-                self.flight.tip,
+                tip,
                 held,
                 self.pipe,
                 np.array(self.mission.departure.q_arm_rad) if fold else held.q_arm.copy(),
@@ -495,10 +568,10 @@ class MissionTask(Task):
 
     def _touchdown_z(self) -> float | None:
         """The vehicle's height pressed on the ground it took off from (as its landing)."""
-        ground = self.flight.seq.ground
-        if ground is None:
+        f = self._flight
+        if f is None or math.isnan(f.ground_z_m):
             return None
-        return float(ground.p_W_R[2]) - self.touchdown_depth_m
+        return f.ground_z_m - self.touchdown_depth_m
 
     def _event(self, t_s: float, severity: int, text: str) -> None:
         self.pub_event.publish(Event(t_s, t_s, severity=severity, source=self.name, text=text[:96]))
@@ -574,15 +647,15 @@ def make_mission_task(ctx, timing: TaskTiming) -> MissionTask:
         cfg,
         mission,
         plan,
-        ctx.task("flight"),
         ctx.bus,
         MotionLimits.from_config(ref),
         float(ref.sample_hz),
         expected,
-        calibration_loaded=ctx.task("ec", required=False) is not None,
+        calibration_loaded="ec" in ctx.cfg.tasks,  # (the ec task's start-up loads it)
         stale_s=ctx.cfg.flight.stale_s,
         touchdown_depth_m=float(ref.touchdown_depth_m),
         worker=ctx.worker(),
         lockstep=ctx.lockstep,
         log_expected="logger" in ctx.cfg.tasks,
+        handoff_dir=ctx.cfg.bus.handoff_dir,
     )

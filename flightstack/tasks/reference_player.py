@@ -14,19 +14,25 @@ preallocated row (:meth:`Trajectory.sample` is its tested reference); the ``Refe
 message copies the row's fields. :attr:`last` (the sample last played, as a
 :class:`~flightstack.reference.trajectory.RefPoint`) is built from that message when asked.
 
-There are no inputs, hence no stale ones. Loading a trajectory is a method call for now; the
-flight task (flightstack/tasks/flight.py) is the caller, and the player is the one publisher
-of ``ref``.
+**Hand-offs.** A trajectory comes as a ``TrajectoryHandoff`` on ``traj/play`` (from the
+flight task, which checked it on its worker: the player plays what it is handed) and is
+taken up at the player's next run, its first knot played then; several in one run: the
+last. Each ``ref`` sample carries the hand-off's ``traj_id``, its time in the trajectory
+(``t_traj_s``) and whether the last knot has been played (``finished``): what the flight
+task and the mission know of the playing. A trajectory given to the constructor, or to
+:meth:`play` (tests, tools), is checked here and plays with ``traj_id`` 0. There are no
+other inputs, hence no stale ones; the player is the one publisher of ``ref``.
 """
 
 from __future__ import annotations
 
 from ..control.kernels import warm_up
 from ..core.executive import Task, TaskBus, TaskTiming
-from ..core.msgs import Event, Reference
+from ..core.msgs import Event, Reference, TrajectoryHandoff
 from ..model.robot_model import RobotModel
 from ..reference.check import check_trajectory
 from ..reference.generators import MotionLimits
+from ..reference.handoff import load
 from ..reference.sample_kernel import new_row, sample_packed
 from ..reference.trajectory import _FIELD_SLICES, FIELDS, RefPoint, Trajectory, TrajectoryError
 
@@ -34,6 +40,7 @@ from ..reference.trajectory import _FIELD_SLICES, FIELDS, RefPoint, Trajectory, 
 class ReferencePlayerTask(Task):
     name = "reference_player"
     inputs = ()
+    requests = ("traj/play",)
     outputs = ("ref", "events")
 
     def __init__(
@@ -51,7 +58,8 @@ class ReferencePlayerTask(Task):
         self.sample_hz = float(cfg.reference.sample_hz)
         self.trajectory: Trajectory | None = None
         self.t_start_s: float | None = None
-        self._pending: tuple[Trajectory, float | None] | None = None
+        self._pending: tuple[Trajectory, float | None, int] | None = None
+        self.traj_id = 0  # of the trajectory playing
         warm_up()  # the compiled sample, before arming
         self._row = new_row()
         self._views = [self._row[sl] for sl in _FIELD_SLICES]  # in FIELDS order
@@ -61,6 +69,7 @@ class ReferencePlayerTask(Task):
             self.play(trajectory)
 
     def setup(self, bus: TaskBus) -> None:
+        self.q_play = bus.queue("traj/play", 4, TrajectoryHandoff)
         self.pub_ref = bus.publisher("ref", Reference)
         self.pub_event = bus.publisher("events", Event)
 
@@ -76,18 +85,16 @@ class ReferencePlayerTask(Task):
         if problems:
             raise TrajectoryError("trajectory refused: " + "; ".join(problems))
 
-    def queue(self, trajectory: Trajectory, t_start_s: float | None = None) -> None:
+    def queue(
+        self, trajectory: Trajectory, t_start_s: float | None = None, traj_id: int = 0
+    ) -> None:
         """:meth:`play` for a trajectory that passed :meth:`check`."""
-        self._pending = (trajectory, t_start_s)
+        self._pending = (trajectory, t_start_s, traj_id)
 
     @property
     def last(self) -> RefPoint | None:
         """The sample last played (its own copy), or None before the first."""
-        m = self._last_msg
-        if m is None:
-            return None
-        vals = {name: getattr(m, name).copy() for name, _ in FIELDS}
-        return RefPoint(self._last_t, **vals, in_contact=m.in_contact, segment=m.segment)
+        return ref_point(self._last_msg)
 
     @property
     def finished(self) -> bool:
@@ -102,8 +109,16 @@ class ReferencePlayerTask(Task):
         return self._pending is None and self.trajectory is trajectory and self.finished
 
     def step(self, t_s: float) -> None:
+        for h in self.q_play.drain():
+            try:
+                self.queue(load(h), None, h.traj_id)
+            except TrajectoryError as e:
+                self.pub_event.publish(
+                    Event(t_s, t_s, severity=Event.ERROR, source=self.name,
+                          text=f"hand-off {h.traj_id:#x} refused: {e}"[:96])
+                )  # fmt: skip
         if self._pending is not None and (self._pending[1] is None or t_s >= self._pending[1]):
-            self.trajectory, start = self._pending
+            self.trajectory, start, self.traj_id = self._pending
             self.t_start_s = t_s if start is None else start
             self._pending = None
             self.pub_event.publish(
@@ -138,6 +153,18 @@ class ReferencePlayerTask(Task):
             q_W_I=v[10],
             in_contact=tr._contact_list[k],
             segment=tr._segment_list[k],
+            traj_id=self.traj_id,
+            t_traj_s=self._last_t,
+            finished=self._last_t >= tr._t_list[-1],
         )
         self._last_msg = msg
         self.pub_ref.publish(msg)
+
+
+def ref_point(msg: Reference | None) -> RefPoint | None:
+    """The sample of a ``ref`` message as a :class:`RefPoint` (its own copy; ``t_s`` the
+    trajectory's time), or None: what the readers of ``ref`` hold a pose with."""
+    if msg is None:
+        return None
+    vals = {name: getattr(msg, name).copy() for name, _ in FIELDS}
+    return RefPoint(msg.t_traj_s, **vals, in_contact=msg.in_contact, segment=msg.segment)

@@ -6,8 +6,6 @@ from __future__ import annotations
 import math
 import socket
 import time
-from dataclasses import dataclass, field
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -24,7 +22,8 @@ from flightstack.control.flight_sequence import (
 )
 from flightstack.core.bus import InMemoryBus
 from flightstack.core.clock import SimClock
-from flightstack.core.executive import Executive
+from flightstack.core.executive import Executive, Task
+from flightstack.core.msgs import FlightCommand, FlightStatus
 from flightstack.gcs import commands as oc
 from flightstack.gcs.flight_link import flight_request
 from flightstack.gcs.params import ParameterStore
@@ -90,16 +89,26 @@ def test_what_is_forwarded_is_never_refused_by_the_sequence_for_its_phase():
                 assert result == OK and not refusals, (phase, request, refusals)
 
 
-@dataclass
-class FakeFlight:
-    """Stands for FlightTask: its phase, its config, the commands it was given."""
+class FlightSide(Task):
+    """Stands for the flight task on the bus: publishes its phase on ``flight``, keeps the
+    commands it is sent on ``flight/cmd``."""
 
-    phase: Phase = Phase.IDLE
-    given: list = field(default_factory=list)
-    cfg: SimpleNamespace = field(default_factory=lambda: SimpleNamespace(hover_height_m=1.0))
+    name = "flight"
+    requests = ("flight/cmd",)
+    outputs = ("flight",)
 
-    def command(self, cmd):
-        self.given.append(cmd)
+    def __init__(self):
+        super().__init__(timing(50, 7))
+        self.phase = Phase.IDLE
+        self.given: list[Command] = []
+
+    def setup(self, bus):
+        self.q = bus.queue("flight/cmd", 16, FlightCommand)
+        self.pub = bus.publisher("flight", FlightStatus)
+
+    def step(self, t_s):
+        self.given += [Command(c.action) for c in self.q.drain()]
+        self.pub.publish(FlightStatus(t_s, t_s, phase=self.phase.value))
 
 
 def test_the_link_forwards_commands_to_the_flight_task():
@@ -107,14 +116,14 @@ def test_the_link_forwards_commands_to_the_flight_task():
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     bus = InMemoryBus()
-    flight = FakeFlight()
+    flight = FlightSide()
     task = GcsTask(
         timing(50, 0),
         GcsServer(gcs_config(remote_port=port), ParameterStore(stack()), None),
         bus,
-        flight=flight,
+        hover_height_m=1.0,
     )
-    ex = Executive(bus, SimClock(), [task], base_hz=1000)
+    ex = Executive(bus, SimClock(), [task, flight], base_hz=1000)
     ex.start()
     g = ground_station(port)
 

@@ -182,15 +182,23 @@ def test_ec_thresholds_set_live_change_the_decisions(link):
 
 def test_a_set_takes_effect_at_the_next_cycle_as_a_whole(link):
     """Between the set and the controller's next run the old gains are in force; then the
-    new parameter set, with the integral's force unchanged (bumpless)."""
+    new parameter set, with the integral's force unchanged (bumpless). The two sets go out
+    on ``params/set`` in the ground-station task's run, in the order set."""
     d, _ = link
-    ctl = d.tasks["controller"]
-    store = d.tasks["gcs"].server.params.store
+    ctl, gcs = d.tasks["controller"], d.tasks["gcs"]
+    store = gcs.server.params.store
+    sent = d.d.bus.queue("params/set", 8)
     ctl.ctl.position.state.sigma_W[:] = [0.1, -0.2, 0.3]
     force0 = ctl.params.position.ki_n_per_m_s * ctl.ctl.position.state.sigma_W
     before = ctl.params
     store.set("control.position.ki_n_per_m_s[2]", 8.0)
     store.set("control.position.kp_n_per_m[2]", 44.0)
+    assert len(sent) == 0, "published by the gcs task's run, not by the store"
+    gcs.step(d.ex.clock.now())
+    assert [(m.path, m.value) for m in sent.drain()] == [
+        ("control.position.ki_n_per_m_s[2]", 8.0),
+        ("control.position.kp_n_per_m[2]", 44.0),
+    ]
     assert ctl.params is before, "not applied in the middle of a tick"
     ctl.step(d.ex.clock.now())
     assert ctl.params is not before

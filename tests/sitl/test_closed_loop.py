@@ -19,10 +19,11 @@ import pytest
 import yaml
 
 from flightstack.control.flight_sequence import Phase
-from flightstack.core.msgs import Reference, Wrench
+from flightstack.core.msgs import Reference, TrajectoryHandoff, Wrench
 from flightstack.model.feasibility import static_margin
 from flightstack.model.so3 import exp_so3, quat_to_rot, rot_error, rot_from_rpy, rot_to_quat
 from flightstack.reference import generators as gen
+from flightstack.reference.handoff import HandoffWriter, stamped
 from flightstack.reference.trajectory import Trajectory
 
 pytestmark = pytest.mark.slow
@@ -77,6 +78,9 @@ def stiff_attitude(cfg):
     return replace(cfg, control=replace(cfg.control, attitude=att))
 
 
+TEST_ISSUER = 3 << 24  # traj_id high byte of the hand-offs the tests send
+
+
 class Flight:
     """A :class:`~conftest.Sitl` ticked by the test, recording ``ref``, ``wrench``, events."""
 
@@ -89,6 +93,8 @@ class Flight:
         self.model = self.player.model
         bus = sitl.bus
         self._q = {t: bus.queue(t, depth=400_000) for t in ("ref", "wrench", "events")}
+        self._handoffs = HandoffWriter(TEST_ISSUER)  # the test hands trajectories as a mission
+        self._pub_fly = bus.publisher("traj/fly", TrajectoryHandoff)
         self.refs: list[Reference] = []
         self.wrenches: list[Wrench] = []
         self.events: list[tuple[float, str, str]] = []
@@ -125,8 +131,10 @@ class Flight:
         return self.until("hover", lambda: self.flight.phase is Phase.HOVER, 30.0)
 
     def fly(self, traj: Trajectory, timeout_s: float) -> tuple[float, float]:
-        """Hand ``traj`` to the flight task and play it to its end: (start, end) times."""
-        self.flight.fly(traj)
+        """Hand ``traj`` to the flight task (``traj/fly``) and play it to its end: (start,
+        end) times."""
+        msg = self._handoffs.write(traj, self._handoffs.next_id())
+        self._pub_fly.publish(stamped(msg, self.t_s))
         t0 = self.until("maneuver", lambda: self.flight.phase is Phase.MANEUVER, 1.0)
         t1 = self.until("end of the maneuver", lambda: self.flight.phase is Phase.HOVER, timeout_s)
         return t0, t1

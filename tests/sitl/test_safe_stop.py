@@ -26,7 +26,10 @@ from pyulog import ULog
 from signal_harness import SignalRun, after, fly_and_signal, in_contact_scan
 
 from flightstack.control.flight_sequence import Command, Phase
-from flightstack.daemon.safe_stop import SafeStop
+from flightstack.core.bus import InMemoryBus
+from flightstack.core.executive import TaskBus, TaskTiming
+from flightstack.core.msgs import FlightStatus, MissionCommand, MissionStatus
+from flightstack.daemon.safe_stop import SafeStopTask
 from flightstack.mission.machine import MissionPhase
 from flightstack.sitl import write_run_config
 
@@ -219,79 +222,79 @@ def test_sigkill_in_contact_leaves_the_board_watchdog_and_a_log_to_its_last_flus
     assert 0.0 <= t_last_cmd - t_imu[-1] < 1.2, (t_last_cmd, t_imu[-1])
 
 
-# ---- the rules, on fakes ---------------------------------------------------------------------
+# ---- the rules, on the bus ------------------------------------------------------------------
 
 
-class _Clock:
-    def __init__(self):
+class _Stop:
+    """The safe stop task on an in-memory bus, the flight and mission phases published by
+    the test as their tasks would, the commands it sends collected."""
+
+    def __init__(self, timeout_s=60.0, phase=None, mission=None):
+        self.bus = InMemoryBus()
+        self.task = SafeStopTask(TaskTiming(100.0, 50.0, 230), timeout_s=timeout_s)
+        self.task.setup(TaskBus(self.bus, self.task))
+        self.flight_cmd = self.bus.queue("flight/cmd", 16)
+        self.mission_cmd = self.bus.queue("mission/cmd", 16)
+        self._flight = self.bus.publisher("flight", FlightStatus)
+        self._mission = self.bus.publisher("mission", MissionStatus)
         self.t = 0.0
+        if phase is not None:
+            self.flight(phase)
+        if mission is not None:
+            self.mission(mission)
 
-    def now(self):
-        return self.t
+    def flight(self, phase):
+        self._flight.publish(FlightStatus(self.t, self.t, phase=phase.value))
 
+    def mission(self, phase):
+        self._mission.publish(MissionStatus(self.t, self.t, phase=phase.value))
 
-class _Executive:
-    def __init__(self):
-        self.clock = _Clock()
+    def done(self, t=None):
+        self.t = self.t if t is None else t
+        self.task.step(self.t)
+        return self.task.done()
 
-
-class _Flight:
-    def __init__(self, phase):
-        self.phase = phase
-        self.commands = []
-
-    def command(self, c):
-        self.commands.append(c)
-
-
-class _Mission:
-    def __init__(self, flying=True):
-        self.flying = flying
-        self.phase = MissionPhase.SCAN
-        self.aborted = []
-
-    def abort(self, why):
-        self.aborted.append(why)
+    def commands(self):
+        return [Command(c.action) for c in self.flight_cmd.drain()]
 
 
 def test_a_second_signal_in_the_air_changes_nothing_on_the_ground_it_stops():
-    ex, fl, mi = _Executive(), _Flight(Phase.MANEUVER), _Mission()
-    s = SafeStop(ex, fl, timeout_s=60.0, mission=mi)
+    s = _Stop(phase=Phase.MANEUVER, mission=MissionPhase.SCAN)
     assert not s.done()
-    s.request()
-    assert not s.done() and mi.aborted == ["stop requested"]
-    s.request()
-    ex.clock.t = 5.0
-    assert not s.done() and fl.commands == []  # in the air: the landing goes on
-    fl.phase = Phase.MOTOR_STOP  # down, the link ramping down
+    s.task.request()
     assert not s.done()
-    s.request()
+    sent = s.mission_cmd.drain()
+    assert [(c.action, c.source) for c in sent] == [(MissionCommand.STOP, "safe_stop")]
+    s.task.request()
+    assert not s.done(5.0) and s.commands() == []  # in the air: the landing goes on
+    s.flight(Phase.MOTOR_STOP)  # down, the link ramping down
+    assert not s.done()
+    s.task.request()
     assert s.done()  # on the ground: stop now (the link's stop frame)
 
 
 def test_with_the_motors_off_the_mission_ends_before_the_daemon_stops():
-    ex, fl, mi = _Executive(), _Flight(Phase.LANDING), _Mission()
-    s = SafeStop(ex, fl, timeout_s=60.0, mission=mi)
-    s.request()
+    s = _Stop(phase=Phase.LANDING, mission=MissionPhase.LANDING)
+    s.task.request()
     assert not s.done()
-    fl.phase = Phase.IDLE
+    s.flight(Phase.IDLE)
     assert not s.done()  # the mission records its outcome first
-    mi.flying = False
+    s.mission(MissionPhase.ABORTED)
     assert s.done()
 
 
 def test_the_timeout_stops_the_daemon_in_the_air_and_a_plain_flight_lands():
-    ex, fl = _Executive(), _Flight(Phase.HOVER)
-    s = SafeStop(ex, fl, timeout_s=3.0)
-    s.request()
-    assert not s.done() and fl.commands == [Command.LAND]
-    ex.clock.t = 3.0
-    assert not s.done()
-    ex.clock.t = 3.001
-    assert s.done()
-    ground = SafeStop(ex, _Flight(Phase.MOTOR_START))
-    ground.request()
-    assert not ground.done() and ground.flight.commands == [Command.STOP]
-    idle = SafeStop(ex, _Flight(Phase.IDLE))
-    idle.request()
+    s = _Stop(timeout_s=3.0, phase=Phase.HOVER)
+    s.task.request()
+    assert not s.done() and s.commands() == [Command.LAND]
+    assert not s.done(3.0)
+    assert s.done(3.001)
+    ground = _Stop(phase=Phase.MOTOR_START)
+    ground.task.request()
+    assert not ground.done() and ground.commands() == [Command.STOP]
+    idle = _Stop(phase=Phase.IDLE)
+    idle.task.request()
     assert idle.done()
+    alone = _Stop()  # no flight task on the bus: nothing was started
+    alone.task.request()
+    assert alone.done()

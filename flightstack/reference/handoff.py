@@ -1,0 +1,157 @@
+"""Trajectories handed from one task to another on the bus (``TrajectoryHandoff``).
+
+The knots go into a file: one ``.npy`` array of float64, one row per knot, the columns
+``t_s``, the fields of :data:`~.trajectory.FIELDS` in order, ``in_contact`` (0/1) and
+``segment`` (integers below 2**53, exact as float64). A round trip gives back exactly the
+same values. The message names the file and carries the 64-bit BLAKE2b digest of its bytes:
+a reader refuses a file that is missing, changed or not a trajectory
+(:class:`HandoffError`, a :class:`~.trajectory.TrajectoryError`).
+
+:class:`HandoffWriter` writes them (on a worker: milliseconds for a plan, never in a tick)
+under a directory of its own, by default a new temporary one removed at exit;
+:func:`load` returns the trajectory of a message: the object the publisher attached (same
+process: no file read), else the file's.
+"""
+
+from __future__ import annotations
+
+import atexit
+import hashlib
+import io
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..core.msgs import TrajectoryHandoff
+from .trajectory import FIELDS, RefPoint, Trajectory, TrajectoryError
+
+N_COLUMNS = 1 + sum(w for _, w in FIELDS) + 2
+PATH_MAX = 160  # TrajectoryHandoff.path
+
+
+class HandoffError(TrajectoryError):
+    """A hand-off whose file cannot be read back as the trajectory it names."""
+
+
+def encode(traj: Trajectory) -> bytes:
+    """The file's bytes for ``traj``."""
+    data = np.empty((traj.n, N_COLUMNS))
+    data[:, 0] = traj.t_s
+    col = 1
+    for name, width in FIELDS:
+        data[:, col : col + width] = getattr(traj, name)
+        col += width
+    data[:, col] = traj.in_contact
+    data[:, col + 1] = traj.segment
+    buf = io.BytesIO()
+    np.save(buf, data, allow_pickle=False)
+    return buf.getvalue()
+
+
+def decode(payload: bytes) -> Trajectory:
+    """The trajectory of a file's bytes; HandoffError if they are not one."""
+    try:
+        data = np.load(io.BytesIO(payload), allow_pickle=False)
+    except (ValueError, OSError, EOFError) as e:
+        raise HandoffError(f"not a trajectory hand-off file: {e}") from None
+    if data.ndim != 2 or data.shape[1] != N_COLUMNS or data.dtype != np.float64:
+        raise HandoffError(f"hand-off array {data.shape} {data.dtype}, expected (N, {N_COLUMNS})")
+    cols, col = {}, 1
+    for name, width in FIELDS:
+        cols[name] = data[:, col : col + width]
+        col += width
+    return Trajectory(t_s=data[:, 0], **cols, in_contact=data[:, col], segment=data[:, col + 1])
+
+
+def digest(payload: bytes) -> int:
+    return int.from_bytes(hashlib.blake2b(payload, digest_size=8).digest(), "little")
+
+
+class HandoffWriter:
+    """Writes the hand-offs of one issuer (``TrajectoryHandoff.FLIGHT``, ``MISSION``)."""
+
+    def __init__(self, issuer: int, directory: str = ""):
+        self.issuer = issuer
+        self.directory = directory
+        self._dir: Path | None = None
+        self.count = 0
+
+    def _directory(self) -> Path:
+        if self._dir is None:
+            if self.directory:
+                self._dir = Path(self.directory).resolve()
+                self._dir.mkdir(parents=True, exist_ok=True)
+            else:
+                self._dir = Path(tempfile.mkdtemp(prefix="flightstack-traj-"))
+                atexit.register(shutil.rmtree, self._dir, True)
+        return self._dir
+
+    def next_id(self) -> int:
+        """A new id of this issuer (call on the task's thread: the ids follow its order)."""
+        self.count += 1
+        return self.issuer | (self.count & 0xFFFFFF)
+
+    def write(self, traj: Trajectory, traj_id: int, land_if_refused: bool = False):
+        """The message for ``traj`` (unstamped: the publisher sets the times), its file
+        written and the trajectory attached."""
+        payload = encode(traj)
+        path = self._directory() / f"traj-{traj_id:08x}.npy"
+        if len(str(path).encode()) > PATH_MAX:
+            raise HandoffError(f"hand-off path longer than {PATH_MAX} bytes: {path}")
+        path.write_bytes(payload)
+        msg = TrajectoryHandoff(
+            traj_id=traj_id,
+            n_knots=traj.n,
+            t0_s=traj.t0_s,
+            duration_s=traj.duration_s,
+            digest=digest(payload),
+            land_if_refused=land_if_refused,
+            p0_W_R=traj.p_W_R[0],
+            q0_W_R=traj.q_W_R[0],
+            q0_arm=traj.q_arm[0],
+            path=str(path),
+        )
+        return msg.attach(traj)
+
+
+def relay(msg: TrajectoryHandoff, traj: Trajectory, t_s: float) -> TrajectoryHandoff:
+    """A new message for the same hand-off (its file, id and digest), stamped ``t_s``, with
+    ``traj`` attached: to pass on what was handed over (a published message is not
+    changed)."""
+    out = TrajectoryHandoff.decode(msg.encode())
+    out.t_pub_s = out.t_sample_s = t_s
+    return out.attach(traj)
+
+
+def first_knot(msg: TrajectoryHandoff):
+    """The first knot's pose as a :class:`~.trajectory.RefPoint` (what a start check needs,
+    from the message alone)."""
+    return RefPoint(msg.t0_s, p_W_R=msg.p0_W_R.copy(), q_W_R=msg.q0_W_R.copy(),
+                    q_arm=msg.q0_arm.copy())  # fmt: skip
+
+
+def stamped(msg: TrajectoryHandoff, t_s: float) -> TrajectoryHandoff:
+    """``msg`` with both times ``t_s`` (its attachment kept)."""
+    msg.t_pub_s = msg.t_sample_s = t_s
+    return msg
+
+
+def load(msg: TrajectoryHandoff) -> Trajectory:
+    """The trajectory of a hand-off: the attached object, else the file (checked against
+    the message's digest and knot count); HandoffError."""
+    traj = msg.attached
+    if traj is not None:
+        return traj
+    try:
+        payload = Path(msg.path).read_bytes()
+    except OSError as e:
+        raise HandoffError(f"hand-off {msg.traj_id:#x}: {e}") from None
+    if digest(payload) != msg.digest:
+        raise HandoffError(f"hand-off {msg.traj_id:#x}: {msg.path} does not match its digest")
+    traj = decode(payload)
+    if traj.n != msg.n_knots:
+        raise HandoffError(f"hand-off {msg.traj_id:#x}: {traj.n} knots, the message says "
+                           f"{msg.n_knots}")  # fmt: skip
+    return traj
