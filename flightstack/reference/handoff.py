@@ -7,8 +7,9 @@ same values. The message names the file and carries the 64-bit BLAKE2b digest of
 a reader refuses a file that is missing, changed or not a trajectory
 (:class:`HandoffError`, a :class:`~.trajectory.TrajectoryError`).
 
-:class:`HandoffWriter` writes them (on a worker: milliseconds for a plan, never in a tick)
-under a directory of its own, by default a new temporary one removed at exit;
+:class:`HandoffWriter` writes them (on a worker, never in a tick: 30-60 ms for a 137 s plan
+of 13,709 knots, 4 MB) under a directory of its own, by default a new temporary one removed
+at exit, once per trajectory object;
 :func:`load` returns the trajectory of a message: the object the publisher attached (same
 process: no file read), else the file's.
 """
@@ -25,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.msgs import TrajectoryHandoff
-from .trajectory import FIELDS, RefPoint, Trajectory, TrajectoryError
+from .trajectory import FIELDS, QUATERNIONS, RefPoint, Trajectory, TrajectoryError, _ro
 
 N_COLUMNS = 1 + sum(w for _, w in FIELDS) + 2
 PATH_MAX = 160  # TrajectoryHandoff.path
@@ -62,7 +63,18 @@ def decode(payload: bytes) -> Trajectory:
     for name, width in FIELDS:
         cols[name] = data[:, col : col + width]
         col += width
-    return Trajectory(t_s=data[:, 0], **cols, in_contact=data[:, col], segment=data[:, col + 1])
+    traj = Trajectory(t_s=data[:, 0], **cols, in_contact=data[:, col], segment=data[:, col + 1])
+    # The constructor normalised the quaternions again, which moves some by an ulp: the
+    # file's own (checked unit within 1e-6 there, each on the w >= 0 side) are the exact ones.
+    exact = False
+    for name in QUATERNIONS:
+        q = cols[name]
+        if not np.array_equal(q, getattr(traj, name)) and np.all(q[:, 0] >= 0.0):
+            object.__setattr__(traj, name, _ro(q))
+            exact = True
+    if exact:
+        traj._derive()
+    return traj
 
 
 def digest(payload: bytes) -> int:
@@ -77,6 +89,8 @@ class HandoffWriter:
         self.directory = directory
         self._dir: Path | None = None
         self.count = 0
+        # written once per trajectory object: (the object, kept alive; path; digest)
+        self._files: dict[int, tuple[Trajectory, Path, int]] = {}
 
     def _directory(self) -> Path:
         if self._dir is None:
@@ -93,20 +107,33 @@ class HandoffWriter:
         self.count += 1
         return self.issuer | (self.count & 0xFFFFFF)
 
-    def write(self, traj: Trajectory, traj_id: int, land_if_refused: bool = False):
-        """The message for ``traj`` (unstamped: the publisher sets the times), its file
-        written and the trajectory attached."""
+    def prepare(self, traj: Trajectory) -> None:
+        """Write ``traj``'s file now (start-up: a plan handed over later costs no write)."""
+        self._file(traj)
+
+    def _file(self, traj: Trajectory) -> tuple[Path, int]:
+        known = self._files.get(id(traj))
+        if known is not None and known[0] is traj:
+            return known[1], known[2]
         payload = encode(traj)
-        path = self._directory() / f"traj-{traj_id:08x}.npy"
+        path = self._directory() / f"traj-{self.issuer >> 24}-{len(self._files) + 1:06d}.npy"
         if len(str(path).encode()) > PATH_MAX:
             raise HandoffError(f"hand-off path longer than {PATH_MAX} bytes: {path}")
         path.write_bytes(payload)
+        self._files[id(traj)] = (traj, path, digest(payload))
+        return path, self._files[id(traj)][2]
+
+    def write(self, traj: Trajectory, traj_id: int, land_if_refused: bool = False):
+        """The message for ``traj`` (unstamped: the publisher sets the times), its file
+        written (once per trajectory object: a plan handed over again is not rewritten) and
+        the trajectory attached."""
+        path, dig = self._file(traj)
         msg = TrajectoryHandoff(
             traj_id=traj_id,
             n_knots=traj.n,
             t0_s=traj.t0_s,
             duration_s=traj.duration_s,
-            digest=digest(payload),
+            digest=dig,
             land_if_refused=land_if_refused,
             p0_W_R=traj.p_W_R[0],
             q0_W_R=traj.q_W_R[0],

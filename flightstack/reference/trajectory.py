@@ -116,6 +116,11 @@ class Trajectory:
             raise TrajectoryError("segment: expected N non-negative integers (below 2**53)")
         object.__setattr__(self, "in_contact", _ro(c.astype(bool)))
         object.__setattr__(self, "segment", _ro(seg.astype(np.int64)))
+        self._derive()
+
+    def _derive(self) -> None:
+        """The precomputed forms of the knots (after a change of them: ``reference.handoff``
+        puts back the exact quaternions it was given)."""
         # for sample(): Python lists are cheaper than numpy scalars one at a time
         object.__setattr__(self, "_t_list", self.t_s.tolist())
         object.__setattr__(self, "_contact_list", self.in_contact.tolist())

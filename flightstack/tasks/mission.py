@@ -167,6 +167,7 @@ class MissionTask(Task):
         self.model = model
         self.bus = bus  # for the topics' counters (link rates)
         self.handoffs = HandoffWriter(TrajectoryHandoff.MISSION, handoff_dir)
+        self.handoffs.prepare(plan.trajectory)  # at start-up: its hand-offs write nothing
         self._cmd_seq = 0
         self.gen = Generators(model, limits, sample_hz)
         self.expected_hz = expected_hz

@@ -16,7 +16,7 @@ from flightstack.core.executive import Executive, Task
 from flightstack.core.msgs import ControlCommand, ParameterUpdate, TrajectoryHandoff
 from flightstack.reference import generators as gen
 from flightstack.reference.handoff import HandoffError, HandoffWriter, load, stamped
-from flightstack.reference.trajectory import FIELDS
+from flightstack.reference.trajectory import FIELDS, Trajectory
 from flightstack.tasks.arm_control import ArmControlTask
 from flightstack.tasks.controller import ControllerTask
 from flightstack.tasks.reference_player import ReferencePlayerTask
@@ -52,7 +52,23 @@ def _same(a, b) -> bool:
         and all(np.array_equal(getattr(a, n), getattr(b, n)) for n, _ in FIELDS)
         and np.array_equal(a.in_contact, b.in_contact)
         and np.array_equal(a.segment, b.segment)
+        and np.array_equal(a._cubics, b._cubics)  # what the player samples
+        and np.array_equal(a._packed, b._packed)
     )
+
+
+def _tumbling(n: int = 2000) -> Trajectory:
+    """Random attitudes: normalising a unit quaternion again moves ~3 % of them by an ulp."""
+    rng = np.random.default_rng(7)
+    q = rng.normal(size=(3, n, 4))
+    q /= np.linalg.norm(q, axis=2, keepdims=True)
+    z = np.zeros((n, 3))
+    return Trajectory(
+        t_s=np.arange(n) * 0.01, p_W_R=rng.normal(size=(n, 3)), v_W_R=z, a_W_R=z,
+        q_W_R=q[0], omega_R=z, domega_R=z, q_arm=np.zeros((n, 2)), dq_arm=np.zeros((n, 2)),
+        p_W_E=z, q_W_E=q[1], q_W_I=q[2], in_contact=np.arange(n) % 3 == 0,
+        segment=np.arange(n) // 100,
+    )  # fmt: skip
 
 
 def test_a_hand_off_round_trips_exactly_through_its_file(takeoff, tmp_path):
@@ -65,6 +81,11 @@ def test_a_hand_off_round_trips_exactly_through_its_file(takeoff, tmp_path):
     np.testing.assert_array_equal(remote.p0_W_R, takeoff.p_W_R[0])
     got = load(remote)
     assert got is not takeoff and _same(got, takeoff)
+    tumbling = _tumbling()
+    got = load(TrajectoryHandoff.decode(w.write(tumbling, w.next_id()).encode()))
+    assert _same(got, tumbling), "the file's quaternions, not normalised once more"
+    again = w.write(tumbling, w.next_id())
+    assert again.path == remote.path.replace("000001", "000002"), "one file per trajectory"
 
 
 def test_a_hand_off_file_that_changed_or_went_is_refused(takeoff, tmp_path):
