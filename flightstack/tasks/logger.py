@@ -18,7 +18,8 @@ on either, and in flight applies ``mission.failsafe.log_failure``.
 Each run takes the new messages (from one bus queue per topic, decimated to the topic's rate,
 see :mod:`flightstack.logging.recorder`), encodes them as ULog records and hands one chunk to the
 writer thread; the cost is this task's execution time in ``health/task/logger``. Parameters
-changed at run time (from the ground station) are recorded as ULog parameter changes.
+changed at run time (``params/set``, from the ground station: a declared request) are
+recorded as ULog parameter changes, typed as the config's leaves.
 The log's header keeps the whole stack config (``config_yaml``) and, in a daemon that runs the
 mission task, the survey the run flies (``meta_json.survey``: the mission file's pipe and site,
 :func:`flightstack.config.mission.survey_record`), from which ``flightstack analyze`` takes
@@ -39,7 +40,7 @@ from ..config.logging import LoggingConfig
 from ..config.mission import survey_record
 from ..core.bus import Bus
 from ..core.executive import Task, TaskBus, TaskTiming
-from ..core.msgs import ComponentHealth, Event, ProcessStats
+from ..core.msgs import ComponentHealth, Event, ParameterUpdate, ProcessStats
 from ..gcs.params import ParameterStore
 from ..logging.recorder import FlightRecorder, config_text
 
@@ -49,6 +50,7 @@ WRITER_DROPS, BUS_DROPS, WRITE_ERROR, LOW_SPACE = 1, 2, 4, 8
 class LoggerTask(Task):
     name = "logger"
     inputs = ()  # observes every topic of ``bus`` (see the module docstring)
+    requests = ("params/set",)
     outputs = ("health", "health/process", "events")
     shutdown_last = True  # after the others: the log holds what they publish as they stop
 
@@ -72,17 +74,27 @@ class LoggerTask(Task):
         self._next_health = 0.0
         self._last_report = (0, 0, 0, 0.0)  # logged, dropped, bus dropped, t
         self._wall0 = time.monotonic()
-        if params is not None:
-            params.watch(recorder.param_changed)
+        self.params = params  # the config's leaves: the type of each parameter changed
 
     def setup(self, bus: TaskBus) -> None:
         self.pub_health = bus.publisher("health", ComponentHealth)
         self.pub_process = bus.publisher("health/process", ProcessStats)
         self.pub_event = bus.publisher("events", Event)
+        self.q_params = bus.queue("params/set", 64, ParameterUpdate)
         self.recorder.rescan()
+
+    def _record_params(self, t_s: float) -> None:
+        for u in self.q_params.drain():
+            if self.params is None or u.path not in self.params:
+                continue  # not a leaf of this config: nothing applied it (the message is logged)
+            kind = self.params.spec(u.path).kind
+            v = u.value
+            value = bool(v) if kind == "bool" else round(v) if kind == "int" else v
+            self.recorder.param_changed(u.path, value, t_s)
 
     def step(self, t_s: float) -> None:
         self._t_last = t_s
+        self._record_params(t_s)
         self.recorder.step(t_s)
         error = self.recorder.writer.stats.error
         if error and not self._error_said:  # at once: the mission acts on it
@@ -190,14 +202,14 @@ def build_recorder(
 
 
 def shared_parameters(ctx) -> ParameterStore:
-    """The daemon's one parameter store (the logger records it, the GCS link sets it)."""
+    """The ground-station link's parameter store (the values it sets and answers)."""
     return ctx._driver("parameters", lambda: ParameterStore(ctx.cfg))
 
 
 def make_logger_task(ctx, timing: TaskTiming) -> LoggerTask:
     """Factory for ``app.TASK_FACTORIES['logger']`` (needs ``ctx.bus``)."""
     cfg: LoggingConfig = ctx.cfg.logging
-    params = shared_parameters(ctx)
+    params = ParameterStore(ctx.cfg)  # its own: the changes come on params/set
     # The survey the run flies (the mission file's pipe and site), read back by analyze.
     meta = None
     if "mission" in ctx.cfg.tasks and ctx.mission() is not None:

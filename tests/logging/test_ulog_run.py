@@ -8,6 +8,8 @@ import yaml
 from pyulog import ULog
 from ulog_helpers import build_run
 
+from flightstack.core.msgs import ParameterUpdate
+
 DURATION_S = 2.0
 RATES = {  # logging.topics of this run: every message, decimated queue, decimated latest
     "imu": 1000,
@@ -32,12 +34,12 @@ def topics_of(log: ULog) -> dict[str, object]:
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("ulog_run")
-    ex, logger, params = build_run(tmp, topics=RATES, default_rate_hz=20)
-    applied = []
-    params.subscribe("links", lambda path, value: applied.append(value))
+    ex, logger, _ = build_run(tmp, topics=RATES, default_rate_hz=20)
     ex.start()
     ex.run(max_ticks=int(DURATION_S * 1000) // 2)
-    params.set("links.silent_after_s", 0.75, t_s=1.0)
+    # a parameter set at run time, as the ground-station link publishes it
+    update = ParameterUpdate(1.0, 1.0, path="links.silent_after_s", value=0.75, seq=1)
+    ex.bus.publisher("params/set").publish(update)
     ex.run(max_ticks=int(DURATION_S * 1000) // 2)
     ex.shutdown()
     return ULog(str(logger.recorder.path)), logger
