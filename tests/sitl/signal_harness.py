@@ -44,8 +44,9 @@ def read_truth(path: Path) -> Truth:
     return {h: data[:, i] for i, h in enumerate(head)}
 
 
-def in_contact_scan(t_min_s: float = 28.0) -> Callable[[Truth, float], bool]:
-    """In the scan of the short mission (contact from ~21 s, scan ~26-35 s), probe pressed."""
+def in_contact_scan(t_min_s: float = 31.5) -> Callable[[Truth, float], bool]:
+    """In the scan of the short mission, probe pressed: the contact phase from ~21.8 s presses
+    in until ~30.8 s (0.5 N is reached at ~30.5 s, still in it), then the scan."""
     return lambda tr, _t_prev: tr["t_s"][-1] >= t_min_s and tr["contact_force_n"][-1] > 0.5
 
 

@@ -31,7 +31,7 @@ MAX_TOUCHDOWN_M_S = _fault_matrix.MAX_TOUCHDOWN_M_S
 pytestmark = pytest.mark.slow
 
 SPEED_MIN_HZ = 15.0  # config/robot/othex.yaml motors.speed_min_hz: a running motor's idle
-T_FAULT_S = 31.0  # in the scan of the short mission (contact from ~21 s, scan from ~26 s)
+T_FAULT_S = 31.0  # in the scan of the short mission (contact from ~21.8 s, scan from ~30.8 s)
 MIN_CLEARANCE_M = 0.05  # the plan keeps >= 0.05 m (mission tolerances.min_clearance_m)
 
 
