@@ -78,6 +78,7 @@ def test_mocap_lost_in_contact_retreats_holds_and_lands(tmp_path):
     assert_safe_landing(f, "mocap lost", t)
 
 
+@pytest.mark.extended  # fault matrix rows: see pyproject.toml
 def test_a_frozen_mocap_pose_is_mocap_lost(tmp_path):
     # The vehicle's body keeps coming, reported tracked, with its pose frozen: the link
     # publishes it untracked after links.mocap.stuck_frames (5) identical frames, then the
@@ -90,6 +91,7 @@ def test_a_frozen_mocap_pose_is_mocap_lost(tmp_path):
     assert_safe_landing(f, "mocap lost", t)
 
 
+@pytest.mark.extended  # fault matrix rows: see pyproject.toml
 def test_ec_instrument_lost_aborts_and_lands(tmp_path):
     f = fly(tmp_path, faults=[fault("ec")])
     t = f.event_time("failsafe: EC instrument lost")
@@ -98,6 +100,7 @@ def test_ec_instrument_lost_aborts_and_lands(tmp_path):
     assert_safe_landing(f, "EC instrument lost", t)
 
 
+@pytest.mark.extended  # fault matrix rows: see pyproject.toml
 def test_arm_fault_aborts_and_lands(tmp_path):
     f = fly(tmp_path, faults=[fault("servos", index=1)])
     t = f.event_time("failsafe: arm fault")

@@ -61,6 +61,7 @@ def test_a_servo_read_frozen_while_it_turns_is_an_arm_fault(tmp_path):
     assert after["p_W_R_z"][-1] < tr["p_W_R_z"][0] + 0.05
 
 
+@pytest.mark.extended  # a fault matrix row (mocap ee noisy): see pyproject.toml
 def test_an_end_effector_body_turned_to_noise_is_end_effector_mocap_lost(tmp_path):
     # 1000 x the scenario's 0.3 mm and 2 mrad, as the fault matrix: ~0.3 m and 2 rad per pose
     noisy = dict(fault("mocap", kind="noisy", index=1), magnitude=1000.0)
