@@ -114,5 +114,6 @@ def test_the_ec_task_declares_its_topics(session, thr):
     from flightstack.tasks.ec_features import EcFeaturesTask
 
     t = EcFeaturesTask(TaskTiming(100.0, 500.0, 10), session.cal, thr, 64)
-    assert (t.name, t.inputs, t.outputs) == ("ec", ("ec/raw",), ("ec/features",))
+    assert (t.name, t.inputs, t.outputs) == ("ec", ("ec/raw",), ("ec/features", "events"))
+    assert t.requests == ("params/set",)  # live thresholds from the ground station
     assert EcRaw.TOPIC in t.inputs and not math.isnan(t.thresholds.weld_min_cal)
