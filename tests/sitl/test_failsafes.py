@@ -109,6 +109,7 @@ def test_arm_fault_aborts_and_lands(tmp_path):
     assert_safe_landing(f, "arm fault", t)
 
 
+@pytest.mark.extended  # fault matrix rows: see pyproject.toml
 def test_estimator_unhealthy_aborts_and_lands(tmp_path):
     # The vehicle's MoCap body turns to noise (1000x its 0.3 mm: ~0.3 m per axis) while it
     # keeps reporting it as tracked: the poses are gated out and, since they do not move as
@@ -135,6 +136,7 @@ def test_a_stuck_imu_in_contact_lands_on_the_mocap(tmp_path):
     assert_safe_landing(f, "imu fault", t)
 
 
+@pytest.mark.extended  # fault matrix rows: see pyproject.toml
 def test_tk3_link_lost_aborts_and_lands(tmp_path):
     # 0.2 s without IMU frames: the board keeps its last command (its own timeout is 0.5 s);
     # the stack sees the hole in the board's sequence numbers when the link comes back.
@@ -176,6 +178,7 @@ def _free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.extended  # fault matrix rows: see pyproject.toml
 def test_ground_station_abort_in_contact(tmp_path):
     """A pymavlink ground station sends the abort (MAV_CMD_NAV_RETURN_TO_LAUNCH) in the scan."""
     port = _free_udp_port()

@@ -155,7 +155,14 @@ ONE_CPU = "one CPU: the loop has none of its own to load"
 
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason=ONE_CPU)
 @pytest.mark.skipif(not _fifo_allowed(), reason=NO_FIFO)
-@pytest.mark.parametrize("load", sorted(LOADS))
+@pytest.mark.parametrize(
+    "load",
+    [
+        # a wall-clock flight lasts its 60 s in any hour: the stall detector's on demand
+        pytest.param(k, marks=pytest.mark.extended) if k == "stalls" else k
+        for k in sorted(LOADS)
+    ],
+)
 def test_sustained_load_trips_the_overrun_failsafe_and_a_burst_does_not(tmp_path, load):
     hogs = Hogs(tmp_path / "run", LOADS[load], [BURST, SUSTAINED])
     hogs.start()

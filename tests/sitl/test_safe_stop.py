@@ -45,6 +45,7 @@ def truth_rows(path: Path) -> tuple[list[str], np.ndarray]:
 
 
 @pytest.mark.slow
+@pytest.mark.extended  # the in-contact SIGTERM lands too; see pyproject.toml
 def test_sigterm_in_the_air_lands_then_stops(tmp_path):
     links = tmp_path / "links"
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
