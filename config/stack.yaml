@@ -395,6 +395,8 @@ estimation:
     handback_s: 0.3                     # the UKF healthy 0.3 s (30 poses) before it flies again:
                                         # a delayed IMU made it flicker healthy/unhealthy
     confirm_s: 0.05                     # five 100 Hz poses the UKF gates and this filter accepts
+    disagree_poses: 5                   # [1, 1000] and 5 gated in a row (50 ms at 100 Hz, 156 ms
+                                        # at 32 Hz: 2 there latched a fault before take-off)
 
 # Eddy-current inspection.
 # Schema: flightstack/config/inspection.py (unit and range of every key, checked at load).

@@ -175,6 +175,13 @@ class MocapOnlyConfig:
         "the UKF unhealthy or gating poses the IMU-free estimate accepts, this "
         "long: the IMU is faulty",
     )
+    disagree_poses: int = param(
+        "-",
+        1,
+        1000,
+        "and this many vehicle poses in a row gated by the UKF, accepted by the IMU-free "
+        "estimate: the IMU disagrees with the MoCap",
+    )
 
 
 @dataclass(frozen=True)

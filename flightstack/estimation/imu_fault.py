@@ -15,10 +15,11 @@ Judged only once the UKF has been healthy (a start-up is not a fault):
   - late: for ``confirm_s`` the samples that arrive are older than ``late_s`` at the tick (a
     link or board that delays them: the UKF, healthy or not, would fly an old state), while
     the IMU-free estimate is consistent;
-  - disagreement: for ``confirm_s`` the UKF gates the vehicle poses while its IMU flows, and
-    the IMU-free estimate accepts the same poses as consistent with the robot's dynamics. The
-    MoCap then agrees with itself and with the wrench: the IMU is what disagrees (delayed,
-    noisy, biased).
+  - disagreement: for ``confirm_s`` and at least ``disagree_poses`` poses in a row the UKF
+    gates the vehicle poses while its IMU flows, and the IMU-free estimate accepts the same
+    poses as consistent with the robot's dynamics. The MoCap then agrees with itself and with
+    the wrench: the IMU is what disagrees (delayed, noisy, biased). (The UKF's gated flag holds
+    until its next fused pose: at 30 Hz, time alone made two gated poses a fault.)
 
   An IMU that has lied once is not believed again: the mission answers with "imu fault".
 
@@ -67,9 +68,16 @@ class ImuFaultJudge:
         self._sampled = True
 
     def update(
-        self, t_s: float, ukf_healthy: bool, ukf_flags: int, alt_consistent: bool, alt_fit: bool
+        self,
+        t_s: float,
+        ukf_healthy: bool,
+        ukf_flags: int,
+        alt_consistent: bool,
+        alt_fit: bool,
+        ukf_gated_in_row: int = 0,
     ) -> bool:
-        """True when this tick's state must be the IMU-free estimate's."""
+        """True when this tick's state must be the IMU-free estimate's. ``ukf_gated_in_row``:
+        the vehicle poses the UKF has gated since its last fused one."""
         sampled, self._sampled = self._sampled, False
         if self.fault:
             return True
@@ -87,7 +95,9 @@ class ImuFaultJudge:
         if (late or rejecting) and alt_consistent:  # (and something better to fly on)
             if self._since_s is None:
                 self._since_s = t_s
-            if t_s - self._since_s >= cfg.confirm_s:
+            if t_s - self._since_s >= cfg.confirm_s and (
+                late or ukf_gated_in_row >= cfg.disagree_poses
+            ):
                 self._latch(t_s, LATE if late else DISAGREES)
                 return True
         else:

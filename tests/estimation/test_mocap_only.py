@@ -158,17 +158,44 @@ def test_noise_never_looks_stuck():
     assert not j.update(0.0, True, 0, True, True) and not j.fault
 
 
+def _gate_poses(j, rate_hz: float, n_poses: int, t0: float = 0.01) -> float:
+    """The UKF gates ``n_poses`` poses in a row at ``rate_hz`` (its flag set from the first
+    until a fused one), the IMU-free estimate accepts them; ticks at 1 kHz. The last tick."""
+    period = 1.0 / rate_hz
+    t, gated = t0, 0
+    while gated < n_poses or t < t0 + (n_poses - 1) * period:
+        gated = min(n_poses, 1 + int((t - t0) / period + 1e-9))
+        j.update(t, True, REJECTED, True, True, gated)
+        t += 0.001
+    return t
+
+
 def test_gated_poses_the_alternative_accepts_latch_after_confirm():
     cfg = load_config().mocap_only
     j = _judge()
     j.update(0.0, True, 0, True, True)
     t = 0.01
     while t < cfg.confirm_s:
-        j.update(t, True, REJECTED, True, True)
+        j.update(t, True, REJECTED, True, True, cfg.disagree_poses)
         assert not j.fault
         t += 0.01
-    j.update(t + 0.01, True, REJECTED, True, True)
+    j.update(t + 0.01, True, REJECTED, True, True, cfg.disagree_poses)
     assert j.fault == DISAGREES
+
+
+@pytest.mark.parametrize("rate_hz", [32.0, 100.0, 120.0])
+def test_a_few_gated_poses_at_any_mocap_rate_are_not_a_fault(rate_hz):
+    """One pose short of ``disagree_poses`` never latches, however long the flag stays up (at
+    32 Hz two gated poses kept it up 62 ms, over confirm_s: a fault before take-off)."""
+    cfg = load_config().mocap_only
+    j = _judge()
+    j.update(0.0, True, 0, True, True)
+    _gate_poses(j, rate_hz, cfg.disagree_poses - 1)
+    assert not j.fault
+    t = _gate_poses(j, rate_hz, cfg.disagree_poses, t0=1.0)
+    assert j.fault == DISAGREES
+    assert j.t_fault_s - 1.0 <= max(cfg.confirm_s, (cfg.disagree_poses - 1) / rate_hz) + 0.002
+    assert j.t_fault_s < t
 
 
 def test_gated_poses_both_gate_are_not_the_imu():
