@@ -227,6 +227,20 @@ control:
     # modes so joint tracking does not excite them; the feed-forward v_M^n does the tracking.
     kp_per_s: [4.0, 4.0]
     error_limit_rad: [0.5, 0.5]             # at most 2 rad/s of feedback per motor
+    # In contact, joint 2's reference is corrected by the integral of the measured probe tilt
+    # about the joint axis (flightstack/control/probe_tilt.py, docs/perpendicularity.md): the
+    # plan pre-compensates the elastic sag with this file's stiffness, and an arm 20 % softer
+    # than the robot file tilted the probe ~4.5 deg off the normal all scan long. 0.3 1/s: an
+    # integrator crossing over at 0.3 rad/s, 13x below the servo loop (K_M^P 4 1/s), 9x below
+    # the position loop, 50x below the arm's ~3 Hz modes; on the nominal model the tilt is
+    # zero and the loop inert.
+    tilt_ki_per_s: 0.3
+    # 0.02 rad/s (1.1 deg/s): the vehicle follows at 0.38 m x 0.02 = 8 mm/s while friction
+    # holds the tip; out of contact the correction returns to zero at this rate.
+    tilt_rate_max_rad_s: 0.02
+    # 0.15 rad (8.6 deg): 3x the sag error of a 20 % stiffness error (~2.6 deg at the joints,
+    # ~4.5 deg at the probe); a larger measured tilt is not the sag's.
+    tilt_limit_rad: 0.15
   anti_windup:
     conditional_integration: true           # integrals only unwind while allocation saturates
   feedforward:

@@ -118,6 +118,17 @@ class ArmControlConfig:
 
     kp_per_s: Vec = _nonneg("1/s", 50.0, "K_M^P on the motor position error e_M", 2)
     error_limit_rad: Vec = positive("rad", 3.2, "per-motor clamp of e_M before the gain", 2)
+    tilt_ki_per_s: float = param(
+        "1/s",
+        0.0,
+        2.0,
+        "in contact: integral gain of joint 2's correction on the measured probe tilt about "
+        "the joint axis (0: off, the plan's sag compensation flown open loop)",
+    )
+    tilt_rate_max_rad_s: float = positive(
+        "rad/s", 0.2, "largest rate of the tilt correction, integrating and returning to zero"
+    )
+    tilt_limit_rad: float = param("rad", 0.0, 0.35, "largest |tilt correction| of joint 2")
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from .probe_tilt import TILT_OFF, TiltParams
+
 
 def _ro(a: Any) -> np.ndarray:
     out = np.array(a, dtype=float)
@@ -67,6 +69,7 @@ class AttitudeParams:
 class ArmParams:
     kp_per_s: np.ndarray  # (2,) K_M^P on the motor-side position error
     e_max_rad: np.ndarray  # (2,) clamp of e_M before the gain
+    tilt: TiltParams = TILT_OFF  # the probe-tilt correction (off unless configured)
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,7 +121,13 @@ def control_params(cfg: Any) -> ControlParams:
             ew_max_rad_s=_ro(a.rate_error_limit_rad_s),
             int_max_rad_s=_state_bound(a.integral_limit_nm, ki_a),
         ),
-        arm=ArmParams(kp_per_s=_ro(m.kp_per_s), e_max_rad=_ro(m.error_limit_rad)),
+        arm=ArmParams(
+            kp_per_s=_ro(m.kp_per_s),
+            e_max_rad=_ro(m.error_limit_rad),
+            tilt=TiltParams(
+                float(m.tilt_ki_per_s), float(m.tilt_rate_max_rad_s), float(m.tilt_limit_rad)
+            ),
+        ),
         conditional_integration=bool(cfg.anti_windup.conditional_integration),
         rigid_body_feedforward=bool(cfg.feedforward.rigid_body),
         stale_s=float(cfg.safety.stale_s),

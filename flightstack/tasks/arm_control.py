@@ -3,6 +3,13 @@
 Reads ``arm/state`` (servo positions) and ``ref`` (nominal joints and rates); publishes
 ``arm/cmd`` (servo velocities, torque on); ``events`` on changes.
 
+**The probe-tilt correction** (:mod:`~flightstack.control.probe_tilt`,
+``control.arm.tilt_*``): in contact, joint 2's nominal reference is corrected by the integral
+of the measured probe tilt about the joint axis, from ``ee`` (the probe's orientation, fused
+from the end-effector MoCap body), ``state`` (the vehicle's attitude, which turns the joint
+axis into W) and the reference's interaction frame. With ``ee`` or ``state`` stale or
+unhealthy the correction is held; out of contact it returns to zero at its rate limit.
+
 **Stale inputs** (older than ``control.safety.stale_s``):
 
 - ``arm/state`` stale or not ``ok``: zero velocity. Without the motor positions there is no
@@ -18,8 +25,9 @@ import numpy as np
 
 from ..control.arm import ArmJointLaw
 from ..control.params import control_params
+from ..control.probe_tilt import ProbeTiltCorrection, quat_z_axis, rotate, tilt_error_rad
 from ..core.executive import Task, TaskBus, TaskTiming
-from ..core.msgs import ArmCmd, ArmState, Event, Reference
+from ..core.msgs import ArmCmd, ArmState, EePose, Event, Reference, State
 from ..model.robot_model import RobotModel
 from .controller import is_fresh
 
@@ -28,7 +36,7 @@ ARM_STALE, REF_STALE = 1, 2
 
 class ArmControlTask(Task):
     name = "arm_control"
-    inputs = ("arm/state", "ref")
+    inputs = ("arm/state", "ref", "ee", "state")
     outputs = ("arm/cmd", "events")
 
     def __init__(self, timing: TaskTiming, model: RobotModel, cfg, name: str | None = None):
@@ -39,10 +47,17 @@ class ArmControlTask(Task):
         self.flags = ARM_STALE | REF_STALE
         self._held_q: np.ndarray | None = None  # last reference joints
         self._zero2 = np.zeros(2)
+        self.tilt = ProbeTiltCorrection(params.arm.tilt)
+        # every joint turns about z of the arm's base frame (planar arm: alpha = 0), in R
+        self._axis_R = tuple(float(x) for x in model.T_R_B[:3, 2])
+        self.period_s = 1.0 / timing.rate_hz
+        self._t_last: float | None = None
 
     def setup(self, bus: TaskBus) -> None:
         self.sub_arm = bus.latest("arm/state", ArmState)
         self.sub_ref = bus.latest("ref", Reference)
+        self.sub_ee = bus.latest("ee", EePose)
+        self.sub_state = bus.latest("state", State)
         self.pub_cmd = bus.publisher("arm/cmd", ArmCmd)
         self.pub_event = bus.publisher("events", Event)
 
@@ -56,13 +71,54 @@ class ArmControlTask(Task):
         self._report(t_s, flags)
         if not flags & REF_STALE:
             self._held_q = ref.q_arm
+        dt = self._dt(t_s)
         if flags & ARM_STALE or self._held_q is None:
+            self._correct(dt, t_s, flags, ref, None)
             v = self._zero2
         elif flags & REF_STALE:
-            v = self.law.command(self._held_q, self._zero2, arm.q_motor)
+            q, dq = self._correct(dt, t_s, flags, ref, self._held_q)
+            v = self.law.command(q, dq, arm.q_motor)
         else:
-            v = self.law.command(ref.q_arm, ref.dq_arm, arm.q_motor)
+            q, dq = self._correct(dt, t_s, flags, ref, ref.q_arm, ref.dq_arm)
+            v = self.law.command(q, dq, arm.q_motor)
         self.pub_cmd.publish(ArmCmd(t_s, t_s, v_motor=v, enable=True))
+
+    def _dt(self, t_s: float) -> float:
+        dt = self.period_s if self._t_last is None else t_s - self._t_last
+        self._t_last = t_s
+        return min(max(dt, 0.5 * self.period_s), 2.0 * self.period_s)
+
+    def measured_tilt(self, t_s: float, ref: Reference) -> float | None:
+        """The probe's tilt about the joint axis (rad, :func:`~flightstack.control.
+        probe_tilt.tilt_error_rad`) to the reference's inward normal, or None without a fresh
+        end-effector estimate and healthy vehicle state."""
+        ee, st = self.sub_ee.get(), self.sub_state.get()
+        if not (is_fresh(ee, t_s, self.stale_s) and ee.mocap_age_s <= self.stale_s):
+            return None
+        if not (is_fresh(st, t_s, self.stale_s) and st.healthy):
+            return None
+        a_W = rotate(st.q_W_R.tolist(), self._axis_R)
+        return tilt_error_rad(quat_z_axis(ee.q_W_E.tolist()), quat_z_axis(ref.q_W_I.tolist()), a_W)
+
+    def _correct(self, dt: float, t_s: float, flags: int, ref, q_arm, dq_arm=None):
+        """Advance the tilt correction; the corrected ``(q_arm, dq_arm)`` of the reference
+        (``dq_arm`` None: a held reference, zero nominal rate)."""
+        tilt = self.tilt
+        tilt.p = self.law.p.tilt  # new gains (ground station) come with a new law
+        in_contact = not flags & REF_STALE and bool(ref.in_contact)
+        if not tilt.enabled and tilt.c_rad == 0.0:
+            return q_arm, self._zero2 if dq_arm is None else dq_arm
+        e = self.measured_tilt(t_s, ref) if in_contact and not flags & ARM_STALE else None
+        blocked = 0
+        if q_arm is not None:
+            q2 = float(q_arm[1]) + tilt.c_rad
+            blocked = 1 if q2 >= self.law.q_max[1] else -1 if q2 <= self.law.q_min[1] else 0
+        c = tilt.step(dt, in_contact, e, blocked)
+        if q_arm is None:
+            return None, None
+        q = np.array((float(q_arm[0]), float(q_arm[1]) + c))
+        dq0, dq1 = (0.0, 0.0) if dq_arm is None else dq_arm.tolist()
+        return q, np.array((dq0, dq1 + tilt.rate_rad_s))
 
     def _report(self, t_s: float, flags: int) -> None:
         changed, self.flags = flags ^ self.flags, flags

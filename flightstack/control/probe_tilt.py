@@ -1,0 +1,142 @@
+"""Closed loop on the measured probe tilt in contact: a correction of the nominal joints
+(pure: no I/O; Python floats, it runs in the arm task's 100 us budget).
+
+Why. The plan's servo-side joints pre-compensate the elastic sag with the robot file's joint
+stiffness (:mod:`flightstack.planning.assemble`); the arm law (:mod:`.arm`) and the displaced
+position law then fly that compensation open loop as far as the probe's orientation goes: the
+position law closes on the tip's *position* only. An arm whose true stiffness differs from the
+file's sags by another angle, and the probe is off the surface normal by the difference for
+the whole scan (20 % softer: ~4.5 deg on the nominal mission, on top of the rest).
+
+The law. The arm is planar: every joint turns about the same axis ``a`` (``z`` of the arm's
+base frame B, fixed in R), so the joints can turn the probe about ``a`` only. The tilt that
+they can remove is the signed angle about ``a`` from the measured probe axis ``z_E`` (the
+end-effector estimate's ``q_W_E``: the rigid kinematics corrected by the end-effector MoCap
+body) to the inward normal ``n`` of the interaction frame, both projected on the plane normal
+to ``a``::
+
+    e = atan2(a . (z_E x n), z_E . n)
+
+and a correction ``c`` of joint 2 (the link-side joint; with the belt, motor 2 alone) turns the
+probe by ``c`` about ``a``. In contact ``c`` integrates it,
+
+    c' = clamp(k_I e, +-rate_max),   |c| <= limit,
+
+and the arm law flies ``q^n + (0, c)`` with ``dq^n + (0, c')``. Out of contact (and when the
+measurement is missing) ``c`` is not integrated: out of contact it returns to zero at
+``rate_max`` (no step in the servo reference at detach); with the measurement missing in
+contact it is held. At a joint limit it may only unwind.
+
+Why joint 2. The probe turns by ``c`` with the tip moving by ``c`` times the elbow-to-tip
+distance (~0.38 m) relative to the vehicle, against ~0.67 m for joint 1 or the vehicle's
+pitch; in contact the tip is held by friction and the displaced position law (which closes on
+the tip) lets the vehicle move instead, at ``rate_max`` times that distance at most.
+
+Stability (docs/perpendicularity.md). From ``c`` to the measured tilt the plant is a static
+gain of -1 (``e`` falls by ``c``) behind the servo position loop (``K_M^P`` = 4 1/s: a 0.25 s
+lag), the arm's elastic modes (~3 Hz, 16-19 rad/s) and the end-effector estimate's lag (the
+MoCap's latency, tens of ms): with ``k_I`` = 0.3 1/s the loop is an integrator crossing over
+at 0.3 rad/s, 13x below the servo loop, 9x below the position loop (2.7 rad/s), 40x below the
+attitude loop (12 rad/s) and 50x below the arm's modes, with a phase margin of ~85 deg. On the
+nominal model the plan is exactly perpendicular, so ``e`` is zero and the loop is inert: the
+planner's control-aware check, which simulates the nominal model, is unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+_EPS = 1e-12
+
+
+@dataclass(frozen=True)
+class TiltParams:
+    ki_per_s: float  # k_I (1/s); 0: off
+    rate_max_rad_s: float  # |c'| bound, integrating and returning to zero
+    limit_rad: float  # |c| bound
+
+
+TILT_OFF = TiltParams(0.0, 1.0, 0.0)  # no correction (the plan's compensation open loop)
+
+
+def tilt_error_rad(z_E, n, a) -> float:
+    """Signed angle (rad) about the unit axis ``a`` from ``z_E`` to ``n`` (float 3-sequences
+    in one frame), of their projections on the plane normal to ``a``: the part of the tilt a
+    rotation about ``a`` removes. Zero when either projection vanishes."""
+    z0, z1, z2 = z_E
+    n0, n1, n2 = n
+    a0, a1, a2 = a
+    c0, c1, c2 = z1 * n2 - z2 * n1, z2 * n0 - z0 * n2, z0 * n1 - z1 * n0
+    s = a0 * c0 + a1 * c1 + a2 * c2  # |z_p||n_p| sin(e)
+    za, na = a0 * z0 + a1 * z1 + a2 * z2, a0 * n0 + a1 * n1 + a2 * n2
+    c = z0 * n0 + z1 * n1 + z2 * n2 - za * na  # z_p . n_p = |z_p||n_p| cos(e)
+    if abs(s) < _EPS and abs(c) < _EPS:
+        return 0.0
+    return math.atan2(s, c)
+
+
+def quat_z_axis(q) -> tuple[float, float, float]:
+    """Third column of the rotation of the unit quaternion ``q = [w, x, y, z]``."""
+    w, x, y, z = q
+    return (2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y))
+
+
+def rotate(q, v) -> tuple[float, float, float]:
+    """``R(q) v`` for the unit quaternion ``q = [w, x, y, z]`` (floats)."""
+    w, x, y, z = q
+    v0, v1, v2 = v
+    # v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
+    t0, t1, t2 = 2.0 * (y * v2 - z * v1), 2.0 * (z * v0 - x * v2), 2.0 * (x * v1 - y * v0)
+    return (
+        v0 + w * t0 + y * t2 - z * t1,
+        v1 + w * t1 + z * t0 - x * t2,
+        v2 + w * t2 + x * t1 - y * t0,
+    )
+
+
+class ProbeTiltCorrection:
+    """The correction ``c`` of joint 2 (see the module); ``step`` once per arm cycle."""
+
+    def __init__(self, params: TiltParams):
+        self.p = params
+        self.c_rad = 0.0  # the correction of joint 2 (rad, link side)
+        self.rate_rad_s = 0.0  # its rate this cycle (the arm law's feed-forward)
+        self.e_rad = 0.0  # last measured tilt about the joint axis (nan: none)
+
+    @property
+    def enabled(self) -> bool:
+        return self.p.ki_per_s > 0.0
+
+    def reset(self) -> None:
+        self.c_rad = self.rate_rad_s = self.e_rad = 0.0
+
+    def step(self, dt_s: float, in_contact: bool, e_rad: float | None, blocked: int = 0) -> float:
+        """Advance ``c`` by one cycle of ``dt_s`` and return it.
+
+        ``in_contact``: the reference is in contact; ``e_rad``: the measured tilt about the
+        joint axis (:func:`tilt_error_rad`), None when there is no fresh measurement;
+        ``blocked``: +1 (-1) when joint 2's corrected reference is held at its upper (lower)
+        limit, so ``c`` may not grow that way."""
+        p = self.p
+        if in_contact and self.enabled:
+            if e_rad is None or not math.isfinite(e_rad):
+                rate = 0.0  # hold: nothing to close the loop on
+                self.e_rad = math.nan
+            else:
+                self.e_rad = e_rad
+                rate = min(max(p.ki_per_s * e_rad, -p.rate_max_rad_s), p.rate_max_rad_s)
+        else:
+            self.e_rad = math.nan if e_rad is None else e_rad
+            # out of contact (or off): back to zero at the rate limit, exactly
+            if dt_s > 0.0:
+                rate = min(max(-self.c_rad / dt_s, -p.rate_max_rad_s), p.rate_max_rad_s)
+            else:
+                rate = 0.0
+        if (blocked > 0 and rate > 0.0) or (blocked < 0 and rate < 0.0):
+            rate = 0.0
+        c = self.c_rad + rate * dt_s
+        c = min(max(c, -p.limit_rad), p.limit_rad)
+        self.rate_rad_s = (c - self.c_rad) / dt_s if dt_s > 0.0 else 0.0
+        self.c_rad = c
+        return c
