@@ -235,12 +235,21 @@ control:
     # the position loop, 50x below the arm's ~3 Hz modes; on the nominal model the tilt is
     # zero and the loop inert.
     tilt_ki_per_s: 0.3
-    # 0.02 rad/s (1.1 deg/s): the vehicle follows at 0.38 m x 0.02 = 8 mm/s while friction
-    # holds the tip; out of contact the correction returns to zero at this rate.
-    tilt_rate_max_rad_s: 0.02
+    # 0.005 rad/s (0.29 deg/s). In contact the tip is held by friction and the vehicle must
+    # move instead, at 0.38 m (elbow to tip) x the rate; the contact vehicle stiffness (40 N/m
+    # over its 2 s hold) and K_P^D resist that with ~(40 x 2 + 12) x 0.38 = 35 N s/rad x the
+    # rate, which must stay well under the friction that holds the tip (0.3 x 1.1 N): at
+    # 0.02 rad/s (0.7 N) the tip slipped 5 deg around the pipe as the correction started
+    # (arm_soft_20). Out of contact the correction returns to zero at this rate.
+    tilt_rate_max_rad_s: 0.005
     # 0.15 rad (8.6 deg): 3x the sag error of a 20 % stiffness error (~2.6 deg at the joints,
     # ~4.5 deg at the probe); a larger measured tilt is not the sag's.
     tilt_limit_rad: 0.15
+    # 0.01 rad/s (0.57 deg/s): the passes hold the joints still (|dq^n| 0 to 0.5 deg/s at their
+    # ends), the transitions between them turn them at 1-18 deg/s; during those the measured
+    # tilt is the arm's dynamic response (opposite to the sag error on the nominal mission,
+    # 4-6 deg for a second), which would wind the static correction off.
+    tilt_still_rad_s: 0.01
   anti_windup:
     conditional_integration: true           # integrals only unwind while allocation saturates
   feedforward:

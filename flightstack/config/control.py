@@ -129,6 +129,12 @@ class ArmControlConfig:
         "rad/s", 0.2, "largest rate of the tilt correction, integrating and returning to zero"
     )
     tilt_limit_rad: float = param("rad", 0.0, 0.35, "largest |tilt correction| of joint 2")
+    tilt_still_rad_s: float = positive(
+        "rad/s",
+        1.0,
+        "the tilt correction integrates only while every nominal joint rate is below this "
+        "(the static sag, not the arm's response to the plan's joint motion)",
+    )
 
 
 @dataclass(frozen=True)

@@ -125,7 +125,10 @@ def control_params(cfg: Any) -> ControlParams:
             kp_per_s=_ro(m.kp_per_s),
             e_max_rad=_ro(m.error_limit_rad),
             tilt=TiltParams(
-                float(m.tilt_ki_per_s), float(m.tilt_rate_max_rad_s), float(m.tilt_limit_rad)
+                float(m.tilt_ki_per_s),
+                float(m.tilt_rate_max_rad_s),
+                float(m.tilt_limit_rad),
+                float(m.tilt_still_rad_s),
             ),
         ),
         conditional_integration=bool(cfg.anti_windup.conditional_integration),

@@ -22,22 +22,30 @@ probe by ``c`` about ``a``. In contact ``c`` integrates it,
 
     c' = clamp(k_I e, +-rate_max),   |c| <= limit,
 
-and the arm law flies ``q^n + (0, c)`` with ``dq^n + (0, c')``. Out of contact (and when the
-measurement is missing) ``c`` is not integrated: out of contact it returns to zero at
-``rate_max`` (no step in the servo reference at detach); with the measurement missing in
-contact it is held. At a joint limit it may only unwind.
+and the arm law flies ``q^n + (0, c)`` with ``dq^n + (0, c')``. Out of contact ``c`` returns
+to zero at ``rate_max`` (no step in the servo reference at detach). In contact it is held
+without a fresh measurement, and while the plan moves the joints (a nominal joint rate above
+``still``: the transitions between passes): the loop is for the static sag error, and while
+the joints move the measured tilt is the arm's dynamic response to the plan's motion, which a
+loop this slow cannot follow (on the nominal mission it is opposite to the sag error and
+wound a third of the correction off at every transition). At a joint limit ``c`` may only
+unwind.
 
 Why joint 2. The probe turns by ``c`` with the tip moving by ``c`` times the elbow-to-tip
 distance (~0.38 m) relative to the vehicle, against ~0.67 m for joint 1 or the vehicle's
 pitch; in contact the tip is held by friction and the displaced position law (which closes on
-the tip) lets the vehicle move instead, at ``rate_max`` times that distance at most.
+the tip) lets the vehicle move instead, at ``rate_max`` times that distance at most. What
+resists that motion (the position law's derivative on the vehicle velocity, the contact
+vehicle stiffness) must stay below the friction holding the tip, which bounds ``rate_max``
+(config/stack.yaml has the figures).
 
 Stability (docs/perpendicularity.md). From ``c`` to the measured tilt the plant is a static
 gain of -1 (``e`` falls by ``c``) behind the servo position loop (``K_M^P`` = 4 1/s: a 0.25 s
 lag), the arm's elastic modes (~3 Hz, 16-19 rad/s) and the end-effector estimate's lag (the
 MoCap's latency, tens of ms): with ``k_I`` = 0.3 1/s the loop is an integrator crossing over
 at 0.3 rad/s, 13x below the servo loop, 9x below the position loop (2.7 rad/s), 40x below the
-attitude loop (12 rad/s) and 50x below the arm's modes, with a phase margin of ~85 deg. On the
+attitude loop (12 rad/s) and 50x below the arm's modes, with a phase margin of ~85 deg; above
+``rate_max / k_I`` of error it slews at ``rate_max``, monotonically towards the error. On the
 nominal model the plan is exactly perpendicular, so ``e`` is zero and the loop is inert: the
 planner's control-aware check, which simulates the nominal model, is unchanged.
 """
@@ -55,6 +63,7 @@ class TiltParams:
     ki_per_s: float  # k_I (1/s); 0: off
     rate_max_rad_s: float  # |c'| bound, integrating and returning to zero
     limit_rad: float  # |c| bound
+    still_rad_s: float = math.inf  # integrate only while the nominal joint rates are below
 
 
 TILT_OFF = TiltParams(0.0, 1.0, 0.0)  # no correction (the plan's compensation open loop)
@@ -111,18 +120,29 @@ class ProbeTiltCorrection:
     def reset(self) -> None:
         self.c_rad = self.rate_rad_s = self.e_rad = 0.0
 
-    def step(self, dt_s: float, in_contact: bool, e_rad: float | None, blocked: int = 0) -> float:
+    def step(
+        self,
+        dt_s: float,
+        in_contact: bool,
+        e_rad: float | None,
+        blocked: int = 0,
+        joint_rate_rad_s: float = 0.0,
+    ) -> float:
         """Advance ``c`` by one cycle of ``dt_s`` and return it.
 
         ``in_contact``: the reference is in contact; ``e_rad``: the measured tilt about the
         joint axis (:func:`tilt_error_rad`), None when there is no fresh measurement;
         ``blocked``: +1 (-1) when joint 2's corrected reference is held at its upper (lower)
-        limit, so ``c`` may not grow that way."""
+        limit, so ``c`` may not grow that way; ``joint_rate_rad_s``: the largest nominal
+        joint rate (|dq^n|), above ``still_rad_s`` ``c`` is held."""
         p = self.p
         if in_contact and self.enabled:
             if e_rad is None or not math.isfinite(e_rad):
                 rate = 0.0  # hold: nothing to close the loop on
                 self.e_rad = math.nan
+            elif joint_rate_rad_s > p.still_rad_s:
+                rate = 0.0  # hold: the plan moves the joints (see the module)
+                self.e_rad = e_rad
             else:
                 self.e_rad = e_rad
                 rate = min(max(p.ki_per_s * e_rad, -p.rate_max_rad_s), p.rate_max_rad_s)

@@ -8,7 +8,8 @@ Reads ``arm/state`` (servo positions) and ``ref`` (nominal joints and rates); pu
 of the measured probe tilt about the joint axis, from ``ee`` (the probe's orientation, fused
 from the end-effector MoCap body), ``state`` (the vehicle's attitude, which turns the joint
 axis into W) and the reference's interaction frame. With ``ee`` or ``state`` stale or
-unhealthy the correction is held; out of contact it returns to zero at its rate limit.
+unhealthy, or while the reference moves the joints, the correction is held; out of contact
+it returns to zero at its rate limit.
 
 **Stale inputs** (older than ``control.safety.stale_s``):
 
@@ -113,7 +114,8 @@ class ArmControlTask(Task):
         if q_arm is not None:
             q2 = float(q_arm[1]) + tilt.c_rad
             blocked = 1 if q2 >= self.law.q_max[1] else -1 if q2 <= self.law.q_min[1] else 0
-        c = tilt.step(dt, in_contact, e, blocked)
+        rate = 0.0 if dq_arm is None else max(abs(x) for x in dq_arm.tolist())
+        c = tilt.step(dt, in_contact, e, blocked, rate)
         if q_arm is None:
             return None, None
         q = np.array((float(q_arm[0]), float(q_arm[1]) + c))

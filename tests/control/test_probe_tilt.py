@@ -193,3 +193,12 @@ def test_the_arm_task_flies_the_plan_as_it_is_out_of_contact(model, cfg):
     plant, arm = _run_task(model, cfg, 5.0, in_contact=False)
     assert arm.tilt.c_rad == 0.0
     np.testing.assert_allclose(plant.q_motor, motor_pos_from_joint(model, Q_ARM), atol=1e-9)
+
+
+def test_while_the_plan_moves_the_joints_it_is_held():
+    law = ProbeTiltCorrection(TiltParams(0.3, 0.02, 0.15, still_rad_s=0.01))
+    for _ in range(100):
+        law.step(0.01, True, 0.05)
+    c = law.c_rad
+    assert law.step(0.01, True, 0.05, joint_rate_rad_s=0.2) == c  # a transition: held
+    assert law.step(0.01, True, 0.05, joint_rate_rad_s=0.005) > c  # a pass: integrating
