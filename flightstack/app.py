@@ -169,7 +169,9 @@ TASK_FACTORIES: dict[str, TaskFactory] = {
     "service": make_service_task,
     "ukf": lambda ctx, t: UkfTask(t, ctx.model(), ctx.cfg.estimation),
     "controller": lambda ctx, t: ControllerTask(t, ctx.model(), ctx.cfg.control),
-    "arm_control": lambda ctx, t: ArmControlTask(t, ctx.model(), ctx.cfg.control),
+    "arm_control": lambda ctx, t: ArmControlTask(
+        t, ctx.model(), ctx.cfg.control, pipe=getattr(ctx.mission(), "pipe", None)
+    ),
     "reference_player": lambda ctx, t: ReferencePlayerTask(t, ctx.model(), ctx.cfg.control),
     "mission": make_mission_task,
     "flight": lambda ctx, t: FlightTask(

@@ -12,8 +12,9 @@ The law. The arm is planar: every joint turns about the same axis ``a`` (``z`` o
 base frame B, fixed in R), so the joints can turn the probe about ``a`` only. The tilt that
 they can remove is the signed angle about ``a`` from the measured probe axis ``z_E`` (the
 end-effector estimate's ``q_W_E``: the rigid kinematics corrected by the end-effector MoCap
-body) to the inward normal ``n`` of the interaction frame, both projected on the plane normal
-to ``a``::
+body) to the inward normal ``n`` at the measured tip (the mission's pipe; without one, the
+reference's interaction frame, the normal at the *planned* tip), both projected on the plane
+normal to ``a``::
 
     e = atan2(a . (z_E x n), z_E . n)
 
@@ -48,6 +49,12 @@ attitude loop (12 rad/s) and 50x below the arm's modes, with a phase margin of ~
 ``rate_max / k_I`` of error it slews at ``rate_max``, monotonically towards the error. On the
 nominal model the plan is exactly perpendicular, so ``e`` is zero and the loop is inert: the
 planner's control-aware check, which simulates the nominal model, is unchanged.
+
+Why the normal at the measured tip. The probe must be perpendicular where it touches; on a
+small pipe a tip a centimetre off its planned point (the arm's elastic response, stick-slip)
+sees a normal turned by 1 cm / r (4.5 deg at r = 0.13 m). Against the planned normal the loop
+turned the probe away from the surface it was on (arm_soft_20's last pass, the tip 7 deg
+around the pipe from its plan). Where the tip is on its plan the two are the same.
 """
 
 from __future__ import annotations
@@ -83,6 +90,19 @@ def tilt_error_rad(z_E, n, a) -> float:
     if abs(s) < _EPS and abs(c) < _EPS:
         return 0.0
     return math.atan2(s, c)
+
+
+def pipe_inward_normal(center, axis, p) -> tuple[float, float, float] | None:
+    """The inward normal (unit, toward the axis) of a pipe whose axis passes through
+    ``center`` along the unit ``axis``, at the surface point nearest ``p``; None when ``p`` is
+    on the axis (float 3-sequences in W)."""
+    d0, d1, d2 = p[0] - center[0], p[1] - center[1], p[2] - center[2]
+    s = d0 * axis[0] + d1 * axis[1] + d2 * axis[2]
+    r0, r1, r2 = d0 - s * axis[0], d1 - s * axis[1], d2 - s * axis[2]
+    n = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    if n < 1e-6:
+        return None
+    return (-r0 / n, -r1 / n, -r2 / n)
 
 
 def quat_z_axis(q) -> tuple[float, float, float]:

@@ -6,8 +6,9 @@ Reads ``arm/state`` (servo positions) and ``ref`` (nominal joints and rates); pu
 **The probe-tilt correction** (:mod:`~flightstack.control.probe_tilt`,
 ``control.arm.tilt_*``): in contact, joint 2's nominal reference is corrected by the integral
 of the measured probe tilt about the joint axis, from ``ee`` (the probe's orientation, fused
-from the end-effector MoCap body), ``state`` (the vehicle's attitude, which turns the joint
-axis into W) and the reference's interaction frame. With ``ee`` or ``state`` stale or
+from the end-effector MoCap body, and the tip), ``state`` (the vehicle's attitude, which turns
+the joint axis into W) and the surface normal at the measured tip: from the mission's pipe
+(``pipe``), or without one the reference's interaction frame. With ``ee`` or ``state`` stale or
 unhealthy, or while the reference moves the joints, the correction is held; out of contact
 it returns to zero at its rate limit.
 
@@ -22,11 +23,19 @@ it returns to zero at its rate limit.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..control.arm import ArmJointLaw
 from ..control.params import control_params
-from ..control.probe_tilt import ProbeTiltCorrection, quat_z_axis, rotate, tilt_error_rad
+from ..control.probe_tilt import (
+    ProbeTiltCorrection,
+    pipe_inward_normal,
+    quat_z_axis,
+    rotate,
+    tilt_error_rad,
+)
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ArmCmd, ArmState, EePose, Event, Reference, State
 from ..model.robot_model import RobotModel
@@ -40,7 +49,9 @@ class ArmControlTask(Task):
     inputs = ("arm/state", "ref", "ee", "state")
     outputs = ("arm/cmd", "events")
 
-    def __init__(self, timing: TaskTiming, model: RobotModel, cfg, name: str | None = None):
+    def __init__(
+        self, timing: TaskTiming, model: RobotModel, cfg, name: str | None = None, pipe=None
+    ):
         super().__init__(timing, name)
         params = control_params(cfg)
         self.stale_s = params.stale_s
@@ -52,6 +63,13 @@ class ArmControlTask(Task):
         # every joint turns about z of the arm's base frame (planar arm: alpha = 0), in R
         self._axis_R = tuple(float(x) for x in model.T_R_B[:3, 2])
         self.period_s = 1.0 / timing.rate_hz
+        # the pipe (a survey: centre on the axis, yaw, pitch) whose normal the probe must hold
+        self._pipe = None
+        if pipe is not None:
+            yaw, pitch = float(pipe.axis_yaw_rad), float(pipe.axis_pitch_rad)
+            axis = (math.cos(yaw) * math.cos(pitch), math.sin(yaw) * math.cos(pitch))
+            axis = (*axis, -math.sin(pitch))  # x_P = Rz(yaw) Ry(pitch) x_W
+            self._pipe = (tuple(float(x) for x in pipe.center_W_m), axis)
         self._t_last: float | None = None
 
     def setup(self, bus: TaskBus) -> None:
@@ -91,7 +109,7 @@ class ArmControlTask(Task):
 
     def measured_tilt(self, t_s: float, ref: Reference) -> float | None:
         """The probe's tilt about the joint axis (rad, :func:`~flightstack.control.
-        probe_tilt.tilt_error_rad`) to the reference's inward normal, or None without a fresh
+        probe_tilt.tilt_error_rad`) to the inward normal at the tip, or None without a fresh
         end-effector estimate and healthy vehicle state."""
         ee, st = self.sub_ee.get(), self.sub_state.get()
         if not (is_fresh(ee, t_s, self.stale_s) and ee.mocap_age_s <= self.stale_s):
@@ -99,7 +117,10 @@ class ArmControlTask(Task):
         if not (is_fresh(st, t_s, self.stale_s) and st.healthy):
             return None
         a_W = rotate(st.q_W_R.tolist(), self._axis_R)
-        return tilt_error_rad(quat_z_axis(ee.q_W_E.tolist()), quat_z_axis(ref.q_W_I.tolist()), a_W)
+        n = None if self._pipe is None else pipe_inward_normal(*self._pipe, ee.p_W_E.tolist())
+        if n is None:
+            n = quat_z_axis(ref.q_W_I.tolist())
+        return tilt_error_rad(quat_z_axis(ee.q_W_E.tolist()), n, a_W)
 
     def _correct(self, dt: float, t_s: float, flags: int, ref, q_arm, dq_arm=None):
         """Advance the tilt correction; the corrected ``(q_arm, dq_arm)`` of the reference

@@ -12,6 +12,7 @@ import pytest
 from flightstack.control.probe_tilt import (
     ProbeTiltCorrection,
     TiltParams,
+    pipe_inward_normal,
     quat_z_axis,
     rotate,
     tilt_error_rad,
@@ -20,7 +21,7 @@ from flightstack.core.bus import InMemoryBus
 from flightstack.core.clock import SimClock
 from flightstack.core.executive import Executive, Task, TaskTiming
 from flightstack.core.msgs import ArmCmd, ArmState, EePose, Reference, State
-from flightstack.model.arm import ee_pose_R, motor_pos_from_joint
+from flightstack.model.arm import arm_transforms, ee_pose_R, motor_pos_from_joint
 from flightstack.model.so3 import exp_so3, quat_to_rot, rot_to_quat
 from flightstack.tasks.arm_control import ArmControlTask
 
@@ -37,6 +38,16 @@ def test_the_error_is_the_signed_angle_about_the_axis_whatever_lies_along_it():
         z_out = (z_E + 0.3 * Y) / np.linalg.norm(z_E + 0.3 * Y)
         assert tilt_error_rad(z_out, n, Y) == pytest.approx(theta, abs=1e-12)
     assert tilt_error_rad(Y, n, Y) == 0.0  # the probe along the axis: no in-plane angle
+
+
+def test_the_inward_normal_points_from_the_tip_to_the_axis():
+    axis = np.array([0.6, 0.8, 0.0])
+    center = np.array([1.0, 2.0, 1.5])
+    radial = np.array([0.0, 0.0, 1.0])  # normal to the axis
+    for s in (-0.3, 0.0, 0.4):
+        p = center + s * axis + 0.2 * radial
+        np.testing.assert_allclose(pipe_inward_normal(center, axis, p), -radial, atol=1e-12)
+    assert pipe_inward_normal(center, axis, center + 0.1 * axis) is None
 
 
 def test_the_quaternion_helpers_agree_with_so3():
@@ -139,7 +150,7 @@ class SoftArm(Task):
     inputs = ("arm/cmd",)
     outputs = ("state", "ee", "arm/state", "ref")
 
-    def __init__(self, model, in_contact=True):
+    def __init__(self, model, in_contact=True, pipe=None):
         super().__init__(TaskTiming(rate_hz=1000, budget_us=5000.0, order=0), "soft_arm")
         self.model = model
         self.q_motor = motor_pos_from_joint(model, Q_ARM)
@@ -149,6 +160,7 @@ class SoftArm(Task):
         R_R_E = ee_pose_R(model, Q_ARM)[1]
         self.q_W_I = rot_to_quat(R_R_E)  # z_I: the planned probe axis
         self.tilt: list[float] = []
+        self.pipe = pipe  # (center, axis): the tilt is judged on its normal at the tip
 
     def setup(self, bus):
         self.pub = {t: bus.publisher(t) for t in self.outputs}
@@ -159,21 +171,26 @@ class SoftArm(Task):
         if cmd is not None:
             self.q_motor = self.q_motor + 0.001 * cmd.v_motor
         q = self.model.J_AM @ self.q_motor
-        R_W_E = self.sag @ ee_pose_R(self.model, q)[1]
+        p_W_E, R_W_E = ee_pose_R(self.model, q)
+        R_W_E = self.sag @ R_W_E
         ident = np.array([1.0, 0.0, 0.0, 0.0])
         self.pub["state"].publish(State(t, t, q_W_R=ident, healthy=True))
-        self.pub["ee"].publish(EePose(t, t, q_W_E=rot_to_quat(R_W_E), mocap_age_s=0.005))
+        self.pub["ee"].publish(
+            EePose(t, t, p_W_E=p_W_E, q_W_E=rot_to_quat(R_W_E), mocap_age_s=0.005)
+        )
         self.pub["arm/state"].publish(ArmState(t, t, q_motor=self.q_motor, ok=True))
         self.pub["ref"].publish(
             Reference(t, t, q_W_R=ident, q_arm=Q_ARM, q_W_I=self.q_W_I, in_contact=self.in_contact)
         )
         z_I = quat_to_rot(self.q_W_I)[:, 2]
+        if self.pipe is not None:
+            z_I = np.array(pipe_inward_normal(*self.pipe, p_W_E))
         self.tilt.append(math.degrees(math.acos(min(1.0, float(R_W_E[:, 2] @ z_I)))))
 
 
-def _run_task(model, cfg, seconds, in_contact=True):
-    plant = SoftArm(model, in_contact)
-    arm = ArmControlTask(TaskTiming(rate_hz=100, budget_us=5000.0, order=3), model, cfg)
+def _run_task(model, cfg, seconds, in_contact=True, pipe=None):
+    plant = SoftArm(model, in_contact, None if pipe is None else (pipe.center_W_m, pipe.axis))
+    arm = ArmControlTask(TaskTiming(rate_hz=100, budget_us=5000.0, order=3), model, cfg, pipe=pipe)
     ex = Executive(InMemoryBus(), SimClock(), [plant, arm], base_hz=1000)
     ex.run(max_ticks=round(seconds * 1000))
     return plant, arm
@@ -202,3 +219,34 @@ def test_while_the_plan_moves_the_joints_it_is_held():
     c = law.c_rad
     assert law.step(0.01, True, 0.05, joint_rate_rad_s=0.2) == c  # a transition: held
     assert law.step(0.01, True, 0.05, joint_rate_rad_s=0.005) > c  # a pass: integrating
+
+
+class _Pipe:
+    """A survey as the mission file gives it (centre, axis yaw and pitch), plus its axis."""
+
+    def __init__(self, center, yaw, pitch):
+        self.center_W_m, self.axis_yaw_rad, self.axis_pitch_rad = center, yaw, pitch
+        self.axis = np.array(
+            [math.cos(yaw) * math.cos(pitch), math.sin(yaw) * math.cos(pitch), -math.sin(pitch)]
+        )
+
+
+def test_with_the_pipe_it_holds_the_normal_where_the_tip_is(model, cfg):
+    """The tip 3 deg around the pipe from its plan: the normal there is turned by 3 deg about
+    the joint axis, and the probe must end perpendicular to it, not to the plan's normal."""
+    a = model.T_R_B[:3, 2]  # the joint axis in W (the vehicle level): the pipe's axis
+    p_E, R_R_E = ee_pose_R(model, Q_ARM)
+    off = math.radians(3.0)
+    n = exp_so3(off * a) @ R_R_E[:, 2]  # the normal at the tip
+    r = 0.2
+    yaw = math.atan2(a[1], a[0])
+    pipe = _Pipe(p_E + r * n, yaw, -math.asin(a[2]))
+    np.testing.assert_allclose(pipe.axis, a, atol=1e-12)
+    plant, arm = _run_task(model, cfg, 40.0, pipe=pipe)
+    assert plant.tilt[0] == pytest.approx(math.degrees(off - SAG), abs=0.01)
+    assert plant.tilt[-1] < 0.1  # deg, to the normal at the tip's final place
+    # no friction holds this tip: turning the probe by c about the elbow moves it by l c
+    # around the pipe, whose normal there turns by l c / r the other way, so the loop's gain
+    # is 1 + l / r and the correction settles at (off - SAG) / (1 + l / r)
+    l = float(np.linalg.norm(p_E - arm_transforms(model, Q_ARM)[1][:3, 3]))  # elbow: J1
+    assert arm.tilt.c_rad == pytest.approx((off - SAG) / (1.0 + l / r), rel=0.05)
