@@ -228,12 +228,13 @@ control:
     kp_per_s: [4.0, 4.0]
     error_limit_rad: [0.5, 0.5]             # at most 2 rad/s of feedback per motor
     # In contact, joint 2's reference is corrected by the integral of the measured probe tilt
-    # about the joint axis (flightstack/control/probe_tilt.py, docs/perpendicularity.md): the
-    # plan pre-compensates the elastic sag with this file's stiffness, and an arm 20 % softer
-    # than the robot file tilted the probe ~4.5 deg off the normal all scan long. 0.3 1/s: an
-    # integrator crossing over at 0.3 rad/s, 13x below the servo loop (K_M^P 4 1/s), 9x below
-    # the position loop, 50x below the arm's ~3 Hz modes; on the nominal model the tilt is
-    # zero and the loop inert.
+    # about the joint axis, against the pipe's normal at the measured tip
+    # (flightstack/control/probe_tilt.py, docs/perpendicularity.md): the plan pre-compensates
+    # the elastic sag with the robot file's stiffness, and an arm 20 % softer than it tilted
+    # the probe ~4.4 deg off the normal all scan long. 0.3 1/s: an integrator crossing over at
+    # 0.3 rad/s with the tip held (up to 1.7 rad/s with a free tip on the 0.15 m pipe), below
+    # the servo loop (K_M^P 4 1/s), the attitude loop and the arm's ~3 Hz modes; on the nominal
+    # model the tilt is zero and the loop inert.
     tilt_ki_per_s: 0.3
     # 0.005 rad/s (0.29 deg/s). In contact the tip is held by friction and the vehicle must
     # move instead, at 0.38 m (elbow to tip) x the rate; the contact vehicle stiffness (40 N/m

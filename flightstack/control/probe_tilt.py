@@ -41,14 +41,17 @@ vehicle stiffness) must stay below the friction holding the tip, which bounds ``
 (config/stack.yaml has the figures).
 
 Stability (docs/perpendicularity.md). From ``c`` to the measured tilt the plant is a static
-gain of -1 (``e`` falls by ``c``) behind the servo position loop (``K_M^P`` = 4 1/s: a 0.25 s
-lag), the arm's elastic modes (~3 Hz, 16-19 rad/s) and the end-effector estimate's lag (the
-MoCap's latency, tens of ms): with ``k_I`` = 0.3 1/s the loop is an integrator crossing over
-at 0.3 rad/s, 13x below the servo loop, 9x below the position loop (2.7 rad/s), 40x below the
-attitude loop (12 rad/s) and 50x below the arm's modes, with a phase margin of ~85 deg; above
-``rate_max / k_I`` of error it slews at ``rate_max``, monotonically towards the error. On the
-nominal model the plan is exactly perpendicular, so ``e`` is zero and the loop is inert: the
-planner's control-aware check, which simulates the nominal model, is unchanged.
+gain of -1 (``e`` falls by ``c``; -(1 + l/r) when the tip is free to slide: it then moves by
+``l c`` around the pipe of radius ``r``, ``l`` the elbow-to-tip 0.38 m, and the normal there
+turns the other way) behind the servo position loop (``K_M^P`` = 4 1/s: a 0.25 s lag), the
+arm's elastic modes (~3 Hz, 16-19 rad/s) and the end-effector estimate's lag (the MoCap's
+latency and period, ~70 ms at worst): with ``k_I`` = 0.3 1/s the loop is an integrator
+crossing over at 0.3 rad/s, 13x below the servo loop, 9x below the position loop (2.7 rad/s),
+40x below the attitude loop (12 rad/s) and 60x below the arm's modes, with a phase margin of
+~84 deg (a free tip on the 0.15 m pipe: gain 6, 1.7 rad/s, ~60 deg). Above ``rate_max / k_I``
+of error it slews at ``rate_max``, monotonically towards the error. On the nominal model the
+plan is exactly perpendicular, so ``e`` is zero and the loop is inert: the planner's
+control-aware check, which simulates the nominal model, is unchanged.
 
 Why the normal at the measured tip. The probe must be perpendicular where it touches; on a
 small pipe a tip a centimetre off its planned point (the arm's elastic response, stick-slip)
