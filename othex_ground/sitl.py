@@ -37,6 +37,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -60,6 +61,29 @@ def _free_port(kind: int) -> int:
     with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def _interrupt(signum, frame) -> None:
+    for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):  # once: the clean-up runs
+        signal.signal(sig, signal.SIG_IGN)
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+@contextlib.contextmanager
+def _signals_interrupt():
+    """SIGTERM and SIGHUP end a run as Ctrl-C does (its children stopped, its folder
+    written); SIGINT too where the shell started the launcher with it ignored (a background
+    job). Only from the main thread (a campaign's worker threads cannot take signals)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    sigs = (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)
+    before = {s: signal.signal(s, _interrupt) for s in sigs}
+    try:
+        yield
+    finally:
+        for s, h in before.items():
+            signal.signal(s, h)
 
 
 def _stop(proc: subprocess.Popen, name: str, timeout_s: float = 10.0) -> int:
@@ -254,6 +278,7 @@ def run_sitl(opts: SitlOptions, out_dir: Path | None = None) -> int:
     with (
         (run_dir / "firmware_sim.log").open("w") as sim_log,
         (run_dir / "flightstack.log").open("w") as stack_log,
+        _signals_interrupt(),
     ):
         run = _run(opts, run_dir, sim_log, stack_log, site.mission_path)
     wall_s = time.monotonic() - t0
