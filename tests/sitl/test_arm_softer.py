@@ -7,9 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from flightstack.analyze.logsource import open_log
-from flightstack.analyze.metrics import _nearest
 from mission_harness import fly
+
+from othex_ground.analyze.logsource import open_log
+from othex_ground.analyze.metrics import _nearest
 
 pytestmark = pytest.mark.slow
 
