@@ -1,12 +1,22 @@
-"""Helpers shared by the benchmarks: timing loops, percentiles, the report format."""
+"""Helpers shared by the benchmarks: timing loops, percentiles, the report format.
+
+Importing it puts this checkout's root first on ``sys.path``: a benchmark measures the code
+beside it, not whatever copy an editable install of another checkout points at (every
+benchmark imports this module before ``flightstack``)."""
 
 from __future__ import annotations
 
 import json
 import math
 import socket
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
+
+_ROOT = str(Path(__file__).resolve().parents[2])
+if _ROOT not in sys.path[:1]:
+    sys.path.insert(0, _ROOT)
 
 import numpy as np
 
