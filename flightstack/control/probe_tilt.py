@@ -108,25 +108,6 @@ def pipe_inward_normal(center, axis, p) -> tuple[float, float, float] | None:
     return (-r0 / n, -r1 / n, -r2 / n)
 
 
-def quat_z_axis(q) -> tuple[float, float, float]:
-    """Third column of the rotation of the unit quaternion ``q = [w, x, y, z]``."""
-    w, x, y, z = q
-    return (2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y))
-
-
-def rotate(q, v) -> tuple[float, float, float]:
-    """``R(q) v`` for the unit quaternion ``q = [w, x, y, z]`` (floats)."""
-    w, x, y, z = q
-    v0, v1, v2 = v
-    # v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
-    t0, t1, t2 = 2.0 * (y * v2 - z * v1), 2.0 * (z * v0 - x * v2), 2.0 * (x * v1 - y * v0)
-    return (
-        v0 + w * t0 + y * t2 - z * t1,
-        v1 + w * t1 + z * t0 - x * t2,
-        v2 + w * t2 + x * t1 - y * t0,
-    )
-
-
 class ProbeTiltCorrection:
     """The correction ``c`` of joint 2 (see the module); ``step`` once per arm cycle."""
 

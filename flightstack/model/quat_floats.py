@@ -94,6 +94,12 @@ def qrot(q, v) -> tuple[float, float, float]:
     )
 
 
+def qz_axis(q) -> tuple[float, float, float]:
+    """``R(q) z``: the third column of the rotation of a unit quaternion."""
+    w, x, y, z = q
+    return (2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y))
+
+
 def quat_to_rot_rows(q) -> tuple[tuple[float, float, float], ...]:
     """Rotation matrix of a unit quaternion, as three row tuples."""
     w, x, y, z = q

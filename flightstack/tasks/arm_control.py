@@ -27,22 +27,16 @@ replaced between two runs).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..control.arm import ArmJointLaw
 from ..control.params import control_params
-from ..control.probe_tilt import (
-    ProbeTiltCorrection,
-    pipe_inward_normal,
-    quat_z_axis,
-    rotate,
-    tilt_error_rad,
-)
+from ..control.probe_tilt import ProbeTiltCorrection, pipe_inward_normal, tilt_error_rad
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ArmCmd, ArmState, EePose, Event, ParameterUpdate, Reference, State
+from ..model.quat_floats import qrot, qz_axis
 from ..model.robot_model import RobotModel
+from ..planning.pipe import Pipe
 from .controller import CONTROL_SECTIONS, is_fresh
 from .live_params import SectionUpdates
 
@@ -74,10 +68,8 @@ class ArmControlTask(Task):
         # the pipe (a survey: centre on the axis, yaw, pitch) whose normal the probe must hold
         self._pipe = None
         if pipe is not None:
-            yaw, pitch = float(pipe.axis_yaw_rad), float(pipe.axis_pitch_rad)
-            axis = (math.cos(yaw) * math.cos(pitch), math.sin(yaw) * math.cos(pitch))
-            axis = (*axis, -math.sin(pitch))  # x_P = Rz(yaw) Ry(pitch) x_W
-            self._pipe = (tuple(float(x) for x in pipe.center_W_m), axis)
+            p = Pipe.from_survey(pipe.center_W_m, pipe.axis_yaw_rad, pipe.axis_pitch_rad, 1, 1)
+            self._pipe = (tuple(p.center_W_m.tolist()), tuple(p.axis_W.tolist()))
         self._t_last: float | None = None
 
     def setup(self, bus: TaskBus) -> None:
@@ -138,11 +130,11 @@ class ArmControlTask(Task):
             return None
         if not (is_fresh(st, t_s, self.stale_s) and st.healthy):
             return None
-        a_W = rotate(st.q_W_R.tolist(), self._axis_R)
+        a_W = qrot(st.q_W_R.tolist(), self._axis_R)
         n = None if self._pipe is None else pipe_inward_normal(*self._pipe, ee.p_W_E.tolist())
         if n is None:
-            n = quat_z_axis(ref.q_W_I.tolist())
-        return tilt_error_rad(quat_z_axis(ee.q_W_E.tolist()), n, a_W)
+            n = qz_axis(ref.q_W_I.tolist())
+        return tilt_error_rad(qz_axis(ee.q_W_E.tolist()), n, a_W)
 
     def _correct(self, dt: float, t_s: float, flags: int, ref, q_arm, dq_arm=None):
         """Advance the tilt correction; the corrected ``(q_arm, dq_arm)`` of the reference

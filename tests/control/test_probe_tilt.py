@@ -13,8 +13,6 @@ from flightstack.control.probe_tilt import (
     ProbeTiltCorrection,
     TiltParams,
     pipe_inward_normal,
-    quat_z_axis,
-    rotate,
     tilt_error_rad,
 )
 from flightstack.core.bus import InMemoryBus
@@ -22,6 +20,8 @@ from flightstack.core.clock import SimClock
 from flightstack.core.executive import Executive, Task, TaskTiming
 from flightstack.core.msgs import ArmCmd, ArmState, EePose, Reference, State
 from flightstack.model.arm import arm_transforms, ee_pose_R, motor_pos_from_joint
+from flightstack.model.quat_floats import qrot as rotate
+from flightstack.model.quat_floats import qz_axis as quat_z_axis
 from flightstack.model.so3 import exp_so3, quat_to_rot, rot_to_quat
 from flightstack.tasks.arm_control import ArmControlTask
 
