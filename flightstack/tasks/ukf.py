@@ -132,11 +132,10 @@ class UkfTask(Task):
                 self.untracked += 1
         flags = v.flag_bits(t_s) | ee.flag_bits(t_s)
         healthy = health.is_healthy(flags)
-        use_alt = judge.update(
-            t_s, healthy, flags, alt.consistent(t_s), alt.fit(t_s), v.consecutive_rejects
-        )
+        fit = alt.fit(t_s)
+        use_alt = judge.update(t_s, healthy, flags, alt.consistent(t_s), fit, v.consecutive_rejects)
         # back to the UKF only once it has caught up: a state's sample time never decreases
-        if use_alt or (self._t_alt_s > v.t_s and alt.fit(t_s)):
+        if use_alt or (self._t_alt_s > v.t_s and fit):
             self._publish_alt(t_s, flags & _EE_BITS)
         elif v.initialised or self._published_once:
             self._publish(t_s, flags)
