@@ -24,18 +24,20 @@ from .config.stack import StackConfig
 from .core.bus import Bus, ZenohBus
 from .core.clock import Clock, SimClock, WallClock
 from .core.executive import Executive, Task, TaskTiming, WiringError
-from .core.worker import Worker
+from .core.worker import ProcessWorker, Worker
 from .core.zenoh_session import open_session
+from .daemon.realtime import cpus_besides
 from .daemon.safe_stop import SafeStopTask
 from .drivers.arm.process import ArmBusProcess
 from .drivers.serial_port import SerialPort
+from .drivers.tk3.fc_link import FcLink
 from .model import build_model
 from .tasks.arm_control import ArmControlTask
 from .tasks.arm_link import ArmLinkTask, arm_config, make_arm
 from .tasks.controller import ControllerTask
 from .tasks.ec_features import make_ec_features_task
 from .tasks.ec_link import EcLinkTask, make_ec
-from .tasks.fc_link import FcAckTask, FcLink, FcRxTask, FcTxTask
+from .tasks.fc_link import FcAckTask, FcRxTask, FcTxTask
 from .tasks.flight import FlightTask
 from .tasks.gcs import make_gcs_task
 from .tasks.logger import make_logger_task
@@ -43,6 +45,7 @@ from .tasks.mission import make_mission_task
 from .tasks.mocap_link import MocapLinkTask, make_mocap
 from .tasks.reference_player import ReferencePlayerTask
 from .tasks.service import make_service_task
+from .tasks.supervisor import make_supervisor_task
 from .tasks.ukf import UkfTask
 
 
@@ -65,7 +68,7 @@ class BuildContext:
     drivers: dict[str, Any] = field(default_factory=dict)
     built: dict[str, Task] = field(default_factory=dict)
     _model: Any = None
-    _worker: Worker | None = None
+    _worker: Worker | ProcessWorker | None = None
     _mission: Any = None
 
     def model(self):
@@ -139,11 +142,21 @@ class BuildContext:
 
         return self._driver(f"EC instrument ({self.cfg.links.ec.device})", make)
 
-    def worker(self) -> Worker:
-        """The daemon's worker for one-shot heavy jobs (trajectories), made once."""
+    def worker(self) -> Worker | ProcessWorker:
+        """The daemon's worker for one-shot heavy jobs (trajectories), made once: a child
+        process (``executive.jobs``), off the loop's CPU when the loop is pinned."""
         if self._worker is None:
-            self._worker = Worker("jobs")
+            ex = self.cfg.executive
+            if ex.jobs == "thread":
+                self._worker = Worker("jobs")
+            else:
+                cpus = cpus_besides(ex.cpu) if ex.cpu >= 0 and not self.lockstep else None
+                self._worker = ProcessWorker("jobs", nice=ex.jobs_nice, cpus=cpus)
         return self._worker
+
+    def warm_worker(self) -> float:
+        """Warm the worker's process up (its kernels), before arming; its seconds."""
+        return self._worker.warm() if self._worker is not None else 0.0
 
     def close(self) -> None:
         self.drivers.clear()
@@ -171,7 +184,10 @@ TASK_FACTORIES: dict[str, TaskFactory] = {
     "arm_control": lambda ctx, t: ArmControlTask(
         t, ctx.model(), ctx.cfg.control, pipe=getattr(ctx.mission(), "pipe", None)
     ),
-    "reference_player": lambda ctx, t: ReferencePlayerTask(t, ctx.model(), ctx.cfg.control),
+    "reference_player": lambda ctx, t: ReferencePlayerTask(
+        t, ctx.model(), ctx.cfg.control, lockstep=ctx.lockstep
+    ),
+    "supervisor": make_supervisor_task,
     "mission": make_mission_task,
     "flight": lambda ctx, t: FlightTask(
         t,
@@ -242,6 +258,7 @@ def build_daemon(cfg: StackConfig, lockstep: bool = False, clock: Clock | None =
     ctx = BuildContext(cfg, lockstep, bus=bus)
     try:
         tasks = build_tasks(ctx)
+        ctx.warm_worker()  # the kernels are warm here (the tasks' builds): the child loads them
         if clock is None:
             if lockstep:
                 clock = SimClock(tick_source=ctx.fc().wait_for_tick)

@@ -60,7 +60,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .app import DeviceError, UnknownTaskError, build_daemon
     from .core.executive import TaskTiming, WiringError
     from .core.validate import ConfigError
-    from .tasks.fc_link import LockstepTimeout
+    from .drivers.tk3.fc_link import LockstepTimeout
     from .tasks.mission import MissionSetupError
 
     cfg = load_stack_or_exit(args.config)

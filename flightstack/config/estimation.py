@@ -44,6 +44,14 @@ class ImuModelConfig:
         "the mean is predicted at every sample, the covariance (the unscented transform) over "
         "every n samples at once: 1 = at every sample",
     )
+    predicts_per_tick_max: int = param(
+        "-",
+        1,
+        100,
+        "a tick that finds more IMU samples (a burst after a late link) averages them into "
+        "this many predictions, each at most dt_max_s: the tick's cost stays bounded",
+        default=2,
+    )
 
     def __post_init__(self) -> None:
         if self.dt_min_s >= self.dt_max_s:

@@ -73,6 +73,9 @@ class FailsafeConfig:
         "m", 0.0, 3.0, "then moves this much further from the pipe, arm folded, and lands"
     )
     near_surface_m: float = positive("m", 1.0, "a tip closer than this to the pipe retreats first")
+    landing_clearance_m: float = param(
+        "m", 0.0, 1.0, "the back-off ends with the landing's cylinder this far from the pipe"
+    )
 
 
 @dataclass(frozen=True)

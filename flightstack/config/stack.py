@@ -58,6 +58,13 @@ class ExecutiveConfig:
     sched_priority: int = param("-", 1, 99, "real-time priority (fifo, rr)", default=50)
     lock_memory: bool = param("-", doc="wall clock: mlockall, where the host allows",
                               default=False)  # fmt: skip
+    jobs: Literal["process", "thread"] = param(
+        "-",
+        doc="where trajectory jobs run: a child process (never holds the loop's GIL) or a "
+        "thread of the daemon",
+        default="process",
+    )
+    jobs_nice: int = param("-", 0, 19, "nice value added to the jobs' process", default=10)
 
 
 @dataclass(frozen=True)

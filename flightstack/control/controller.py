@@ -1,34 +1,11 @@
 """The vehicle controller of one 500 Hz cycle: attitude + displaced position + allocation.
 
 Pure composition of :mod:`.attitude`, :mod:`.position`, :mod:`.allocator` and the cached arm
-terms; no bus, no clock. The order inside a cycle is fixed:
-
-1. the arm-dependent model terms at the measured ``q_arm`` (cached, see :mod:`.arm_terms`);
-2. ``tau_R`` and ``f_R`` with the current integrals;
-3. allocation with saturation;
-4. the integrals advance, *unwinding only* if this cycle's allocation saturated and
-   conditional integration is configured (so the saturation seen is the one the integral
-   contributed to, not last cycle's).
-
-**Rigid-body feed-forward (an addition to the paper, ``rigid_body_feedforward``).** The paper
-keeps only the diagonal blocks ``M11``, ``M22`` of the inertia matrix, neglecting couplings
-for a "very slow" motion. With O_R at the airframe CoM, the arm puts the robot's CoM ``c`` up
-to ~10 cm away, and the off-diagonal block couples translation and rotation: accelerating at
-0.5 m/s^2 asks ~0.1 N m that the attitude loop would otherwise take from an error of ~1 deg,
-i.e. ~5 mm at the tip. With the option on, the nominal motion's rigid-body terms at the
-measured ``c(q)`` are added as pure feed-forward (nominal rates and accelerations only, so
-the feedback structure, and the displaced-PD stability argument, are unchanged)::
-
-    f_R   += m (domega^n x c + omega^n x (omega^n x c))
-    tau_R += m c x (R^T a^n) + omega^n x M22 omega^n
-
-(rigid body about a point that is not its CoM). Off, the laws are exactly eqs. (3)-(4).
-
-:meth:`VehicleController.inertial` is the safe output when the position is lost but the
-attitude is not (see there); :meth:`VehicleController.open_loop` when even the attitude is
-lost (the IMU): LAAS nhfc's emergency branch, which sets the errors to zero and descends
-at a small acceleration: ``f_R = R_ref^T (g1 + m a_down + K_I sigma)``, ``tau_R = g2(R_ref) +
-K_I int e_R`` with the integrals frozen (they hold the model error they had learnt).
+terms; no bus, no clock. In a cycle: the arm terms at the measured ``q_arm``, ``tau_R`` and
+``f_R``, allocation with saturation, then the integrals (unwinding only if this cycle
+saturated). Optional rigid-body feed-forward of the nominal motion (not in the paper; off: eqs.
+(3)-(4) exactly); :meth:`VehicleController.inertial` and :meth:`VehicleController.open_loop`
+are the safe outputs without position, or without attitude. Details: docs/control.md.
 """
 
 from __future__ import annotations

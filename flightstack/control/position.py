@@ -1,75 +1,14 @@
-"""Displaced position PID, the paper's eq. (4) (pure: no I/O; Python floats per cycle).
+"""Displaced position PID, the paper's eq. (4), with the contact additions (pure: no I/O;
+Python floats per cycle).
 
     f_R = R_W_R^T (g1 + M11 dv_R^n + K_P^D de + K_P^P e_E + K_P^I sigma(e_E))
 
-``e_E = p_E^d - p_E`` is the end-effector position error (W). The derivative term is where the
-two variants differ:
-
-- ``"vehicle"`` (the paper's displaced PD): ``de = v_R^n - v_R``, the vehicle velocity error.
-  For a 1-DoF elastic joint this mixed feedback (link position, motor velocity) is stable for
-  any ``K_D > 0`` if ``K_P`` is below the joint stiffness (see :mod:`.elastic`);
-- ``"end_effector"``: ``de = v_E^d - v_E``, full end-effector feedback, unstable on an elastic
-  arm whatever the gains. It exists only for the comparison of the technical report.
-
-**The push** (not in the paper): in contact, ``contact_force_n`` along ``z_I`` is added,
-ramped in (smoothstep) over ``contact_force_ramp_s`` from the first cycle in contact. The P
-term on the 1 cm planned depth alone pushes ``K_P^P x 1 cm`` (0.08 N with the shipped gains):
-below the probe holder's 0.5 N preload, the spring never works, and a wind gust of a newton
-lifts the probe off.
-With ~1.5 N the spring is compressed by a third of its stroke, which is the compliance left
-for disturbances (the displaced-PD stability argument is unchanged: a constant force).
-
-**The disturbance observer** (not in the paper; ``observer_rad_s`` = 0 turns it off): a
-first-order observer of the external force on the vehicle from its momentum (``m v_R``) and
-the force the allocation achieved, ``d = L (m v_R - z)``, ``z' = f_R,W - m g + d`` (the
-estimate follows the true force through ``L / (s + L)``). What is fed forward
-(:meth:`PositionLaw._observer_feedforward`):
-
-- in free flight, weighted by ``airborne`` (0 on the ground, whose reaction is an external
-  force too): the whole estimate, bounded by ``observer_limit_n``; it acts on the airframe;
-- in contact: what was cancelled when the contact began stays cancelled (the estimate
-  low-passed over 1 s, not one noisy sample); the share
-  ``observer_fraction`` (a) of the change along ``z_I`` since then (ramped in with the push,
-  bounded); a Coulomb feed-forward ``mu |dn|`` along the planned sliding (the vehicle's
-  nominal velocity projected on the surface); the share ``observer_tangent_fraction`` of the
-  change along the surface less that expected friction (the gusts there). The normal and
-  friction parts act at the tip: :class:`~.controller.VehicleController` cancels their
-  moment too (friction at 0.6 m from O_R is a yaw torque).
-
-What ``wind_6mps`` taught (issue 10; config/stack.yaml has the figures):
-
-- along the normal the displaced PID does not see a disturbance in contact: the tip rests on
-  the surface, so a gust moves the vehicle (through the arm and the holder spring) but not
-  ``e_E``; the contact force takes the whole gust, and the normal integral is stopped by the
-  dead zone. With a = 1 the holder is regulated at the planned depth instead, and
-  ``contact_kp_extra_n_per_m`` stiffens the normal in contact;
-- on the convex pipe the surface's reaction turns with the contact point: a push ``F`` on a
-  radius ``r`` is a negative stiffness ``F / r`` around the pipe, against ``K_P`` there;
-  above ``K_P r`` the tip slides around the pipe;
-- cancelling the whole change along the surface (less the friction) closed a loop through
-  the arm's soft in-plane direction (the planner's check diverged) until the vehicle
-  stiffness below held the vehicle; with it the whole is cancelled (the shipped share 1);
-- in free flight the gusts moved the tip by centimetres, so the approach touched early and
-  off its planned point: hence the free-flight part.
-
-**The vehicle stiffness in contact** (not in the paper; ``contact_vehicle_kp_n_per_m`` = 0
-turns it off): ``K_V (xi - xi_lp)``, with ``xi`` the integral of the vehicle velocity error
-``v_R^n - v_R`` since the contact began (the vehicle's excursion from its planned path) and
-``xi_lp`` that integral low-passed over ``contact_vehicle_hold_s``, so the offset the vehicle
-settles at (the arm's deflection, which the plan does not know) is left alone. With the tip
-held by friction ``e_E`` does not see the vehicle move: what the observer left of a gust moved
-it 1.5 cm towards the pipe and 2.5 cm up in wind_6mps, the arm bent, and when the gust came
-back the push fell and the tip slipped 4 cm around the pipe. The feedback is on the vehicle,
-collocated with the thrust: no elastic joint in this loop.
-
-The elastic-joint condition concerns the feedback on the tip (``K_P``, and in contact the
-extra normal gain, which the planner's check proves); the observer closes on the vehicle's
-own velocity (collocated), below the arm's modes.
-
-``sigma`` integrates with the dead zone of :mod:`.integral` in the interaction frame. Errors
-are clamped per axis before the gains (as LAAS's nhfc does), the integral is bounded per axis,
-and while the allocation saturates it may only unwind. Gains act on the axes of W; the result
-is expressed in the body frame with the *measured* attitude, as in the paper.
+``e_E = p_E^d - p_E`` (W); ``de`` is the vehicle velocity error (``"vehicle"``, the paper's
+displaced PD) or the end-effector one (``"end_effector"``, for the comparison only). Not in the
+paper, each off at zero: a constant push in contact, a disturbance observer on the vehicle's
+momentum, a vehicle stiffness in contact. Errors are clamped per axis before the gains, the
+integral (:mod:`.integral`) is bounded and only unwinds while the allocation saturates; the
+result is in the body frame of the measured attitude. Derivations: docs/control.md.
 """
 
 from __future__ import annotations

@@ -1,63 +1,13 @@
-"""Closed loop on the measured probe tilt in contact: a correction of the nominal joints
-(pure: no I/O; Python floats, it runs in the arm task's 100 us budget).
+"""Closed loop on the measured probe tilt in contact: a correction of joint 2's nominal
+reference (pure: no I/O; Python floats, within the arm task's 100 us budget).
 
-Why. The plan's servo-side joints pre-compensate the elastic sag with the robot file's joint
-stiffness (:mod:`flightstack.planning.assemble`); the arm law (:mod:`.arm`) and the displaced
-position law then fly that compensation open loop as far as the probe's orientation goes: the
-position law closes on the tip's *position* only. An arm whose true stiffness differs from the
-file's sags by another angle, and the probe is off the surface normal by the difference for
-the whole scan (20 % softer: ~4.5 deg on the nominal mission, on top of the rest).
-
-The law. The arm is planar: every joint turns about the same axis ``a`` (``z`` of the arm's
-base frame B, fixed in R), so the joints can turn the probe about ``a`` only. The tilt that
-they can remove is the signed angle about ``a`` from the measured probe axis ``z_E`` (the
-end-effector estimate's ``q_W_E``: the rigid kinematics corrected by the end-effector MoCap
-body) to the inward normal ``n`` at the measured tip (the mission's pipe; without one, the
-reference's interaction frame, the normal at the *planned* tip), both projected on the plane
-normal to ``a``::
-
-    e = atan2(a . (z_E x n), z_E . n)
-
-and a correction ``c`` of joint 2 (the link-side joint; with the belt, motor 2 alone) turns the
-probe by ``c`` about ``a``. In contact ``c`` integrates it,
-
-    c' = clamp(k_I e, +-rate_max),   |c| <= limit,
-
-and the arm law flies ``q^n + (0, c)`` with ``dq^n + (0, c')``. Out of contact ``c`` returns
-to zero at ``rate_max`` (no step in the servo reference at detach). In contact it is held
-without a fresh measurement, and while the plan moves the joints (a nominal joint rate above
-``still``: the transitions between passes): the loop is for the static sag error, and while
-the joints move the measured tilt is the arm's dynamic response to the plan's motion, which a
-loop this slow cannot follow (on the nominal mission it is opposite to the sag error and
-wound a third of the correction off at every transition). At a joint limit ``c`` may only
-unwind.
-
-Why joint 2. The probe turns by ``c`` with the tip moving by ``c`` times the elbow-to-tip
-distance (~0.38 m) relative to the vehicle, against ~0.67 m for joint 1 or the vehicle's
-pitch; in contact the tip is held by friction and the displaced position law (which closes on
-the tip) lets the vehicle move instead, at ``rate_max`` times that distance at most. What
-resists that motion (the position law's derivative on the vehicle velocity, the contact
-vehicle stiffness) must stay below the friction holding the tip, which bounds ``rate_max``
-(config/stack.yaml has the figures).
-
-Stability (docs/perpendicularity.md). From ``c`` to the measured tilt the plant is a static
-gain of -1 (``e`` falls by ``c``; -(1 + l/r) when the tip is free to slide: it then moves by
-``l c`` around the pipe of radius ``r``, ``l`` the elbow-to-tip 0.38 m, and the normal there
-turns the other way) behind the servo position loop (``K_M^P`` = 4 1/s: a 0.25 s lag), the
-arm's elastic modes (~3 Hz, 16-19 rad/s) and the end-effector estimate's lag (the MoCap's
-latency and period, ~70 ms at worst): with ``k_I`` = 0.3 1/s the loop is an integrator
-crossing over at 0.3 rad/s, 13x below the servo loop, 9x below the position loop (2.7 rad/s),
-40x below the attitude loop (12 rad/s) and 60x below the arm's modes, with a phase margin of
-~84 deg (a free tip on the 0.15 m pipe: gain 6, 1.7 rad/s, ~60 deg). Above ``rate_max / k_I``
-of error it slews at ``rate_max``, monotonically towards the error. On the nominal model the
-plan is exactly perpendicular, so ``e`` is zero and the loop is inert: the planner's
-control-aware check, which simulates the nominal model, is unchanged.
-
-Why the normal at the measured tip. The probe must be perpendicular where it touches; on a
-small pipe a tip a centimetre off its planned point (the arm's elastic response, stick-slip)
-sees a normal turned by 1 cm / r (4.5 deg at r = 0.13 m). Against the planned normal the loop
-turned the probe away from the surface it was on (arm_soft_20's last pass, the tip 7 deg
-around the pipe from its plan). Where the tip is on its plan the two are the same.
+The tilt ``e = atan2(a . (z_E x n), z_E . n)`` about the arm's joint axis ``a``, from the
+measured probe axis ``z_E`` to the inward normal ``n`` at the measured tip, is integrated in
+contact, ``c' = clamp(k_I e, +-rate_max)``, ``|c| <= limit``, and the arm law flies
+``q^n + (0, c)`` with ``dq^n + (0, c')``. ``c`` is held without a fresh measurement and while
+the plan moves the joints, only unwinds at a joint limit, and returns to zero at ``rate_max``
+out of contact (no step at detach). Why, the stability argument, the figures:
+docs/perpendicularity.md.
 """
 
 from __future__ import annotations

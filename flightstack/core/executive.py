@@ -1,49 +1,12 @@
-"""The executive: a cooperative fixed-rate scheduler, in the manner of a flight stack's task
-table.
+"""The executive: a cooperative fixed-rate scheduler over a table of tasks.
 
-Every task declares a name, a rate that divides the base rate, an order, a time budget and its
-input and output topics. On each base tick the tasks due at that tick run to completion, in
-order; nothing preempts them, so a task that overruns delays the ones after it, and the
-executive measures exactly that: per task, execution time (min/mean/max/p99), start lateness,
-overruns (runs over budget) and slips (periods missed), and the load of the whole. Statistics
-are published on ``health/task/<name>`` (one task per tick, round-robin, so that reporting
-never costs one tick much) and ``health/executive``, followed by the bus's per-topic
-counters on ``health/topic/<topic>``. Each report period begins with ``health/executive``
-(the overrun failsafe's input; its ``t_sample_s`` is the period's first tick time, when it
-was due, so that reports are one period apart however late they ran); the reports then go
-out one per tick that runs, so a tick skipped on the wall clock delays them and never drops
-one.
-
-**Stalls.** On the wall clock a tick's start lateness before the periods it fell behind are
-skipped is how long the loop was away from its schedule (a task that ran long, the thread
-descheduled): ``health/executive`` carries the longest of the report period
-(``stall_max_us``), which the share of periods missed alone does not show (one 40 ms stall
-per second misses 4 % of them).
-
-At start-up the wiring is checked: rates divide the base tick, every topic a task reads has a
-publisher (another task, or an input declared external), and a task creates publishers and
-subscribers only for the topics it declared — so the declared interface is the real one.
-Requests to a task (commands, parameter updates, trajectory hand-offs) are declared as
-``requests``: topics it reads that may have no sender in a build (no ground station, no
-mission), so the check requires no publisher for them, only a message defined for the topic.
-Tasks talk only through these topics: none is built with a reference to another.
-
-**Phases.** A task of divider ``n`` (base rate / its rate) runs at the ticks ``k`` with
-``k % n == phase``: slower tasks are spread over the ticks the fast ones leave idle, so that
-no tick carries them all at once (the 1 ms deadline is per tick, not per average). On the
-wall clock, periods the executive fell behind are skipped, never run in a burst; a task due
-in one of them runs once, late, in the tick that runs next (its other skipped periods are
-slips).
-
-**Real-time figures, since start** (``health/group/<rate>``, :class:`RateGroupStats`): per
-rate group the periods due and missed, and the tick start lateness p50/p99/max on its ticks;
-per task (``health/task/<name>``) the run-long exec p99 and max against its budget. In
-lockstep a task may declare the time it spent blocked on the simulator (``Task.wait_s``):
-that is not its cost and is not counted against its budget.
-
-**The garbage collector** never runs on its own inside a tick: at start the heap is frozen
-(:func:`gc.freeze`) and automatic collection is disabled; the executive collects the young
-generation after a tick's tasks, when the time left before the next tick allows it.
+Each task declares a name, a rate dividing the base rate, an order, a phase, a time budget and
+its topics (inputs, outputs, requests); at start-up the wiring is checked (every input has a
+publisher or is external, a task touches only its declared topics). On each base tick the due
+tasks run to completion, in order; per task the executive measures execution time, lateness,
+overruns and slips, and publishes them on ``health/executive``, ``health/task/*``,
+``health/group/*`` and ``health/topic/*``. Garbage is collected only between ticks. How it
+schedules and reports: docs/executive.md.
 """
 
 from __future__ import annotations

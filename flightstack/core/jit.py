@@ -35,9 +35,11 @@ SOURCES = (
     "flightstack.control.kernels.laws",
     "flightstack.control.kernels.alloc",
     "flightstack.control.kernels.cycle",
+    "flightstack.reference.trajectory",  # the knot layout sample_knots reads (FILE_COL)
     "flightstack.reference.sample_kernel",
     "flightstack.planning.plant_kernel",
     "flightstack.planning.check_kernel",
+    "flightstack.planning.collision_kernel",
 )
 _STAMP_NAME = "othex_kernels.stamp"
 

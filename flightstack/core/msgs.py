@@ -487,6 +487,11 @@ class TrajectoryHandoff(Message):
         """The object attached by the publisher in this process, or None (decoded)."""
         return getattr(self, "_attached", None)
 
+    def __reduce__(self):
+        """Pickled as its encoding, without the attachment (an object of this process only:
+        a worker's process sends back the message, the reader reads the file)."""
+        return TrajectoryHandoff.decode, (self.encode(),)
+
 
 class Wrench(Message):
     """Body wrench demanded by the controllers and achieved after allocation saturation."""
@@ -510,12 +515,30 @@ class Wrench(Message):
 class MissionStatus(Message):
     """Mission phase and failsafe state."""
 
-    MSG_ID, VERSION, TOPIC = 30, 1, "mission"
+    MSG_ID, VERSION, TOPIC = 30, 2, "mission"
     FIELDS = (
         F("phase", "s", 16, doc="phase name"),
         F("failsafe", "s", 24, doc="active failsafe, empty if none"),
         F("phase_time_s", "d", 1, "s", doc="time in the current phase"),
         F("armed", "?"),
+        F("abort_request", "s", 24, doc="the mission's own abort request to the supervisor"),
+    )
+    __slots__ = _slots(FIELDS)
+
+
+class SafetyStatus(Message):
+    """The supervisor's decision (flightstack/safety/supervisor.py): the safe mode, the rule
+    that fired in its labelled order, the reason."""
+
+    MSG_ID, VERSION, TOPIC = 44, 1, "safety"
+    FIELDS = (
+        F("mode", "s", 16, doc="nominal, hold, retreat, land, motor stop, abort"),
+        F("rule", "s", 32, doc="<stage>.<rule> that decided; empty when nominal"),
+        F("reason", "s", 32, doc="the failsafe's reason (the mission's outcome)"),
+        F("descend", "?", doc="retreat: the position is lost, go down at once"),
+        F("fold_arm", "?", doc="retreat: fold the arm"),
+        F("latched", "?", doc="the first failsafe, kept"),
+        F("last_rule", "s", 32, doc="the rule that fires now (differs once latched)"),
     )
     __slots__ = _slots(FIELDS)
 

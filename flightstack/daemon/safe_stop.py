@@ -1,11 +1,10 @@
 """What SIGTERM and SIGINT do to a running daemon: a safe stop, not a drop.
 
-**First signal**: if the vehicle is airborne, the flight sequence is told to land and the
-daemon keeps running until the motors are stopped (landing, then the tk3 link's ramp-down);
-with the motors on but on the ground, they are stopped; otherwise the daemon stops at once.
-With a mission flying, the first signal is the mission's abort instead (the failsafe's
-retreat from the pipe, then the landing: :mod:`flightstack.mission.machine`): a plain landing
-would first play the plan to its end.
+**First signal**: with the motors on or a mission flying, it is reported to the supervisor
+(``mission/cmd`` STOP), which decides what it means where the vehicle is
+(:mod:`flightstack.safety.supervisor`, rule ``mission.stop``): a mission's retreat from the
+pipe then its landing, a plain flight's landing, the motors stopped on the ground; the daemon
+keeps running until the motors are stopped. Otherwise the daemon stops at once.
 
 **A second (or later) signal** stops the daemon at once only where that is safe: motors off,
 or motors on with the vehicle on the ground (motor start, ramp-down): its tk3 link then sends
@@ -22,20 +21,19 @@ does not end (the motors stop where the vehicle is).
 
 **On the bus.** The safe stop is a task (``tasks.safe_stop``): the signal handler only counts
 (:meth:`SafeStopTask.request`); its run reads the flight sequence's phase on ``flight`` and
-the mission's on ``mission`` (either absent: no such task, or not run yet), sends LAND or
-STOP on ``flight/cmd`` or the mission's STOP on ``mission/cmd`` (its abort, "stop
-requested"), and sets :meth:`SafeStopTask.done`, which ``flightstack run`` asks after every
-tick. A signal is acted upon at the task's first run after it; the commands at the flight
-task's and the mission's first runs after that.
+the mission's on ``mission`` (either absent: no such task, or not run yet), reports the stop
+on ``mission/cmd`` (STOP, "stop requested"), and sets :meth:`SafeStopTask.done`, which
+``flightstack run`` asks after every tick. A signal is acted upon at the task's first run
+after it; the supervisor decides at its first run after that.
 """
 
 from __future__ import annotations
 
 import sys
 
-from ..control.flight_sequence import AIRBORNE, MOTORS_ON, Command, Phase
+from ..control.flight_sequence import AIRBORNE, MOTORS_ON, Phase
 from ..core.executive import Task, TaskBus, TaskTiming
-from ..core.msgs import FlightCommand, FlightStatus, MissionCommand, MissionStatus
+from ..core.msgs import FlightStatus, MissionCommand, MissionStatus
 from ..mission.machine import FINAL, MissionPhase
 
 NOT_FLYING = (MissionPhase.WAITING, MissionPhase.PREFLIGHT, *FINAL)
@@ -44,7 +42,7 @@ NOT_FLYING = (MissionPhase.WAITING, MissionPhase.PREFLIGHT, *FINAL)
 class SafeStopTask(Task):
     name = "safe_stop"
     requests = ("flight", "mission")  # read when present (module docstring)
-    outputs = ("flight/cmd", "mission/cmd")
+    outputs = ("mission/cmd",)
 
     def __init__(self, timing: TaskTiming, timeout_s: float = 60.0, name: str | None = None):
         super().__init__(timing, name)
@@ -58,7 +56,6 @@ class SafeStopTask(Task):
     def setup(self, bus: TaskBus) -> None:
         self.sub_flight = bus.latest("flight", FlightStatus)
         self.sub_mission = bus.latest("mission", MissionStatus)
-        self.pub_flight = bus.publisher("flight/cmd", FlightCommand)
         self.pub_mission = bus.publisher("mission/cmd", MissionCommand)
 
     def request(self) -> None:
@@ -111,24 +108,13 @@ class SafeStopTask(Task):
 
     def _first(self, t_s: float, phase: Phase) -> None:
         mission = self._mission_flying()
-        if mission is not None:
-            self._say(f"stop requested in {mission.value}: mission abort")
-            self._seq += 1
-            self.pub_mission.publish(
-                MissionCommand(t_s, t_s, action=MissionCommand.STOP, seq=self._seq,
-                               source=self.name)
-            )  # fmt: skip
-        elif phase in AIRBORNE:
-            self._say(f"stop requested in {phase.value}: landing first")
-            self._command(t_s, Command.LAND)
-        elif phase in MOTORS_ON:
-            self._say(f"stop requested in {phase.value}: stopping the motors")
-            self._command(t_s, Command.STOP)
-
-    def _command(self, t_s: float, cmd: Command) -> None:
+        if mission is None and phase not in MOTORS_ON:
+            return
+        where = mission.value if mission is not None else phase.value
+        self._say(f"stop requested in {where}: reported to the supervisor")
         self._seq += 1
-        self.pub_flight.publish(
-            FlightCommand(t_s, t_s, action=int(cmd), seq=self._seq, source=self.name)
+        self.pub_mission.publish(
+            MissionCommand(t_s, t_s, action=MissionCommand.STOP, seq=self._seq, source=self.name)
         )
 
     @staticmethod

@@ -1,30 +1,11 @@
 """A serial device that may vanish and come back: pyserial to open, raw syscalls to move bytes.
 
-pyserial opens and configures the device (raw 8N1, the baud rate, non-blocking, exclusive). The
-bytes then go through ``os.read``/``os.write`` on its descriptor, because pyserial's own
-``write`` with ``write_timeout=0`` spins while the kernel buffer is full, and its ``read``
-costs two ``select`` calls. ``VMIN`` is set to 1 so that "no data" (EAGAIN) and "hung up"
-(a read of 0 bytes) can be told apart.
-
-A vanished device (USB adapter pulled: EOF, EIO, ENXIO, or a SerialException at open) closes
-the port and counts it; :meth:`SerialPort.read`/:meth:`write` then return nothing and, every
-``reopen_interval_s``, try to open the same path again. A stable path (``/dev/serial/by-id/…``
-on the robot, a symlink in SITL) makes the device findable when it comes back.
-
-A read asks first how many bytes the line discipline holds (``FIONREAD``) and reads only when
-there are some: Linux's ``n_tty_read`` and ``n_tty_poll`` finding no input wait for the tty's
-pending buffer work (``tty_buffer_flush_work``), even on a non-blocking descriptor, and that
-work runs on a kernel worker of another CPU; on a busy machine it held the loop's tick for
-1-6 ms (real-time SITL, the loop pinned and SCHED_FIFO: the ``fc_rx`` task's exec max, and
-``__flush_work <- n_tty_poll`` in the thread's kernel stack). A device gone (hung up, the
-other end of a pty closed) fails that ioctl with EIO, which closes the port as a read would.
-In lockstep that wait is wanted (``SerialPort.ask_first = False``, set by the daemon): a read
-must see every byte the simulator wrote before the tick's IMU frame, or a run is not
-reproducible.
-
-On FTDI adapters the kernel's latency timer (``/sys/bus/usb-serial/devices/ttyUSBn/
-latency_timer``, 16 ms by default) delays every read; it must be 1 ms for a 1 kHz link.
-:func:`ftdi_latency_timer_ms` reads it so that the caller can refuse or warn.
+pyserial opens and configures the device (raw 8N1, the baud rate, non-blocking, exclusive,
+``VMIN`` 1 so that "no data" and "hung up" differ); bytes go through ``os.read``/``os.write``.
+A vanished device closes the port and is counted; :meth:`SerialPort.read`/:meth:`write` then
+return nothing and reopen the same path every ``reopen_interval_s``. A read asks ``FIONREAD``
+first unless ``ask_first`` is false (lockstep). :func:`ftdi_latency_timer_ms` reads an FTDI
+adapter's latency timer. Why each of these: docs/links.md, "The serial port".
 """
 
 from __future__ import annotations

@@ -1,39 +1,11 @@
 """End-effector (probe tip, frame E) estimate: rigid kinematics on the vehicle estimate,
 corrected by the end-effector MoCap body for the arm's unmeasured elastic deflection.
 
-Model. The encoders see the motors, not the links: belt and tensegrity bars deflect under
-gravity and contact (seed-facts: 4-9 deg at the joints for a 4.5 N tip force). The estimate
-is the nominal kinematics plus an offset that is *estimated*::
-
-    p_W_E = p_W_R + R_W_R (p_R_E(q_arm) + d_R)        q_W_E = q_W_R * q_R_E(q_arm) * exp(phi_E)
-
-``d_R`` (m) is the tip offset in the vehicle frame R (the arm's base is fixed in R, so this is
-the arm frame up to a constant rotation) and ``phi_E`` (rad) the probe's orientation offset in
-E. Between MoCap samples the offsets are held and the kinematics moves the tip with the
-vehicle and the joints at every tick, so the controller sees the deflection at 1 kHz, not
-only at the MoCap rate.
-
-Velocity. ``v_W_E = v_W_R + R_W_R (omega_R x (p_R_E + d_R) + J_A v_arm + d_R_dot)``: the tip's
-velocity includes the arm's elastic motion ``d_R_dot``, the differences of successive fused
-offsets over their capture times, low-passed (``deflection_rate_tau_s``). Without it the
-"tip velocity" would be the rigid arm's, and the end-effector-PD comparison variant of the
-controller (which feeds it back) would not be one.
-
-Correction. A pose of the MoCap body ``ee`` (captured at ``t_c``) is compared with the
-nominal tip at ``t_c`` (vehicle state from the estimator's history, joints from the arm
-samples): the measured offset ``y_R = R_W_R^T (p_meas - p_W_R) - p_R_E`` feeds one scalar
-Kalman filter per axis with a random-walk model (``deflection_walk``), measurement noise =
-MoCap noise + the vehicle's position and lever-arm attitude uncertainty, a Mahalanobis gate
-and a size limit (glitches). The same for ``phi_E``.
-
-Joints. ``q_arm = J_AM q_motor`` (zero stretched down); FK and its Jacobian are evaluated once
-per arm sample (100-200 Hz) and extrapolated to any time with the joint rates, at most
-``arm_extrapolation_max_s`` (first order: ~30 µm for 1 rad/s over 10 ms).
-
-Cost. Everything here works on 3-vectors and one rotation, where a numpy call costs more
-than the arithmetic: the kinematics (:class:`flightstack.model.arm_floats.ArmFloats`, the
-formulas of :mod:`flightstack.model.arm` in plain floats, tested equal to it), the
-correction and the 1 kHz output are plain Python floats.
+``p_W_E = p_W_R + R_W_R (p_R_E(q_arm) + d_R)``, ``q_W_E = q_W_R * q_R_E(q_arm) * exp(phi_E)``:
+the offsets ``d_R`` (m, in R) and ``phi_E`` (rad, in E) are estimated from each ``ee`` pose
+(one gated scalar Kalman filter per axis, random walk) and held between poses, so the tip
+follows the vehicle and the joints at 1 kHz. ``v_W_E`` includes the offset's rate. Plain
+Python floats. The model, velocity, correction and joint extrapolation: docs/estimation.md.
 """
 
 from __future__ import annotations

@@ -1,31 +1,11 @@
 """Whether the IMU can still be believed, and when the vehicle's state must come from the
 IMU-free estimate (:mod:`.mocap_only`) instead of the UKF.
 
-Judged only once the UKF has been healthy (a start-up is not a fault):
-
-* **bridge** (not latched): the UKF is unhealthy (the IMU silent or with a gap, a NaN sample's
-  reset, the re-convergence after it) while the IMU-free estimate is consistent: its state is
-  flown until the UKF has been healthy again for ``handback_s``, as long as it stays fit
-  (fresh poses: a lost MoCap leaves nothing to bridge with). A lasting silence is the
-  mission's "tk3 link lost".
-* **fault** (latched for the flight): positive evidence that the IMU's *values* are wrong:
-
-  - stuck: ``stuck_samples`` IMU samples in a row identical bit for bit on all six axes (a
-    working MEMS IMU's noise of several LSB per sample makes two such samples a 1e-8 event);
-  - late: for ``confirm_s`` the samples that arrive are older than ``late_s`` at the tick (a
-    link or board that delays them: the UKF, healthy or not, would fly an old state), while
-    the IMU-free estimate is consistent;
-  - disagreement: for ``confirm_s`` and at least ``disagree_poses`` poses in a row the UKF
-    gates the vehicle poses while its IMU flows, and the IMU-free estimate accepts the same
-    poses as consistent with the robot's dynamics. The MoCap then agrees with itself and with
-    the wrench: the IMU is what disagrees (delayed, noisy, biased). (The UKF's gated flag holds
-    until its next fused pose: at 30 Hz, time alone made two gated poses a fault.)
-
-  An IMU that has lied once is not believed again: the mission answers with "imu fault".
-
-Consistent (to start flying the IMU-free estimate) and fit (to go on) are the estimate's own
-judgements (:meth:`MocapOnlyEstimator.consistent`, ``fit``). Pure: the task hands in samples,
-flags and times.
+Judged once the UKF has been healthy: a **bridge** (not latched) while the UKF is unhealthy
+and the IMU-free estimate consistent, until the UKF has been healthy ``handback_s``; a
+**fault** (latched for the flight) on positive evidence that the IMU's values are wrong:
+stuck, late, or disagreeing with poses the IMU-free estimate accepts. Pure: the task hands in
+samples, flags and times. The rules in full: docs/estimation.md.
 """
 
 from __future__ import annotations

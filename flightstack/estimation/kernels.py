@@ -1,30 +1,12 @@
 """Compiled (numba) kernels of the 15-D error-state UKF: the 1 kHz prediction, the pose
 correction and the linear carry of a late correction, allocation-free.
 
-The numpy modules (:mod:`.ukf`, :mod:`.process`, :mod:`.pose_update`, :mod:`.late_fusion`)
-are the reference: these kernels compute the same formulas point by point in scalar loops
-(tests/estimation/test_compiled.py holds them equal to rounding on real sequences), and
-:mod:`.compiled` binds them to the estimator's arrays.
-
-Contract of every kernel:
-
-- its arrays are made once by the caller and passed in (no array is created inside), all
-  float64, one-dimensional and C-contiguous; the kernel takes views of them (the offsets
-  below), which allocates nothing;
-- ``model`` is constant (sigma weights, process noise, the MoCap body's lever arm, see
-  :func:`make_model`); ``st`` is the filter's state ``[x (16) | P (225) | F (225)]`` (the
-  storage of :class:`.ukf.ErrorStateUkf`); ``iv`` the covariance interval's (start state and
-  covariance, error dynamics ``A``, step transition, product ``G``, sample count, length and
-  summed input); ``hist`` the history ring (the storage of :class:`.history.History`);
-  ``work`` scratch; ``out`` a pose correction's results;
-- integers and floats are passed as Python ``int``/``float``/``bool`` (one signature each:
-  :func:`warm_up` compiles exactly those, then forbids compiling, so that a call with other
-  types fails loudly instead of compiling in flight).
-
-``cache=True``: the machine code is kept beside this file (``__pycache__``), or in the user's
-cache directory when that is not writable, or in ``NUMBA_CACHE_DIR`` when it is set, and is
-reused by every later process. No ``fastmath``: the results must stay the reference's to
-rounding.
+The same formulas as the numpy reference (:mod:`.ukf`, :mod:`.process`, :mod:`.pose_update`,
+:mod:`.late_fusion`) to rounding (tests/estimation/test_compiled.py); :mod:`.compiled` binds
+them. Every array is made once by the caller (float64, 1-D, C-contiguous) and only viewed
+here; scalars are Python ``int``/``float``/``bool``, one signature each: :func:`warm_up`
+compiles them and then forbids compiling. Cached machine code; no ``fastmath``. The array
+layouts: docs/estimation.md.
 """
 
 from __future__ import annotations

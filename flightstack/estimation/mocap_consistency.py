@@ -1,31 +1,12 @@
 """Is the end-effector's MoCap body telling the truth? Judged against itself, the vehicle's
 body and the arm's kinematics.
 
-A MoCap system that reports a body tracked can still report noise (a marker set confused
-with a reflection, a body with too few markers left): the ``ee`` body is the only measurement
-of the arm's elastic deflection, and a tip estimate that follows its noise moves the vehicle
-(in the fault matrix, the contact went and the propellers came within 4.5 cm of the pipe).
-:class:`EeMocapJudge` looks at each frame's ``ee`` pose with two tests:
-
-- **Noise level**: the body cannot move between two frames faster than a probe tip does. Its
-  step from the previous frame is implausible beyond ``speed_max_m_s * dt + step_noise_m`` in
-  position, or ``rate_max_rad_s * dt + step_noise_rad`` in rotation (``dt`` the capture
-  interval; a gap longer than ``max_gap_s`` leaves nothing to compare with).
-- **Consistency**: the tip seen in the vehicle's frame, ``y = R_W_R^T (p_W_E - p_W_R) -
-  p_R_E(q_arm)``, is the arm's elastic deflection plus the nominal model's error (a few cm,
-  slowly changing); beyond ``offset_max_m`` the two bodies and the arm do not describe one
-  robot. Judged only when it can blame the ``ee`` body: the vehicle's body tracked and itself
-  plausible by the noise-level test (else the estimator judges that body), and the joints
-  measured (``q_arm`` extrapolated to the capture time with the joint rates, at most
-  ``arm_max_age_s``; without them the arm link's own failsafe acts).
-
-A frame failing either test is implausible. The body is judged **inconsistent** when at least
-half of its last ``window`` frames are, and consistent again when none of them is. Noise as
-large as the degraded-MoCap scenario's (1 cm, 2 deg per pose) fails a test in fewer than one
-frame in 10^4; noise of 0.3 m per pose fails one in nearly every frame.
-
-Pure: poses, joint angles and times in, a verdict out, in plain floats (it runs in the MoCap
-link's tick, ~20 us a frame). No clock, no I/O.
+:class:`EeMocapJudge` finds a frame implausible when the ``ee`` body stepped farther than a
+tip can (``speed_max_m_s * dt + step_noise_m``, ``rate_max_rad_s * dt + step_noise_rad``) or
+its tip in the vehicle's frame is farther than ``offset_max_m`` from the nominal kinematics;
+the body is inconsistent once half of its last ``window`` frames are, consistent again when
+none is. Pure, plain floats (~20 us a frame), no clock, no I/O. Why and the figures:
+docs/estimation.md.
 """
 
 from __future__ import annotations

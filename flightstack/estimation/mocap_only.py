@@ -1,30 +1,12 @@
 """The IMU-free vehicle estimate: MoCap poses and the controller's wrench, no IMU.
 
-The flight stack's second source of the vehicle's state, kept warm beside the UKF and flown
-only when the IMU is judged faulty (:mod:`.imu_fault`). It predicts with the wrench the
-allocation achieved (``wrench`` topic: ``f_R_achieved``, ``tau_R_achieved``) through the
-rigid-body model (total mass, airframe inertia) and corrects with every tracked vehicle pose
-at its capture time. What the model does not know (the contact's reaction, wind, the arm's
-gravity torque, a thrust spread) is a slowly varying disturbance state per axis.
-
-Per axis, one linear Kalman filter of three states: position, velocity, unmodelled
-acceleration (white acceleration noise and a random-walk disturbance); the same for the
-attitude error (a body rotation vector), the angular velocity and the unmodelled angular
-acceleration. The three axes of a group share one covariance (same model, same noise), so an
-update is a few scalar operations per axis. The attitude is kept as a quaternion; each
-pose's rotation error is applied multiplicatively. All of it is plain floats: it runs inside
-the 1 kHz ukf task, where numpy's per-call cost on 3-vectors was 200 us per pose.
-
-The wrench reaches the vehicle through the propellers' speed lag (``motor_time_constant_s``
-of the robot file), modelled as a first-order lag on the commanded wrench.
-
-Contract: :meth:`MocapOnlyEstimator.pose` fuses a pose (capture time in the stack's clock,
-MoCap body pose in W) and says whether it passed the gate; :meth:`at` extrapolates the last
-fused state to a time with the latest wrench (never backwards, at most ``horizon_s`` ahead);
-:meth:`consistent` is true once the filter has converged, has a fresh pose, and its last
-``window`` poses all
-passed with a mean normalised innovation within ``nis_mean_max``: the MoCap agrees with
-itself and with the model, which is what makes it fit to fly on. Pure: no clock, no I/O.
+Kept warm beside the UKF, flown only when the IMU is judged faulty (:mod:`.imu_fault`):
+per axis a linear Kalman filter (position, velocity, unmodelled acceleration; the same for
+attitude), predicted with the achieved wrench through the rigid-body model and a first-order
+propeller lag, corrected by every tracked pose. :meth:`MocapOnlyEstimator.pose` fuses a pose
+and says whether it passed the gate; :meth:`at` extrapolates (never backwards, at most
+``horizon_s``); :meth:`consistent` says it is fit to fly on. Pure floats, no clock, no I/O.
+Details: docs/estimation.md.
 """
 
 from __future__ import annotations

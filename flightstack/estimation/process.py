@@ -1,47 +1,11 @@
-"""The IMU-driven process model, evaluated over all sigma points at once.
+"""The IMU-driven process model of the UKF, evaluated over all sigma points at once.
 
-Per sigma point (nominal state plus its error ``chi``), with the bias-corrected body rate
-``omega = gyro - b_g`` and specific force ``f = acc - b_a`` over one step ``dt``::
-
-    dq    = exp(omega dt)                       q+ = q * dq
-    a_W   = R(q) (f + R(dq) f) / 2 + g_W        (specific force rotated with the attitude at
-                                                 both ends of the step: trapezoidal rule)
-    v+    = v + a_W dt                          p+ = p + v dt + a_W dt^2 / 2
-    b+    = b                                   (random walks enter through Q)
-
-The result is expressed as errors relative to the propagated central point (sigma 0, the
-mean), so the attitude never leaves the chart: ``dtheta+ = log(dq_0^-1 * exp(dtheta) * dq)``
-needs neither the nominal attitude nor a wrap-around. The caller supplies the IMU sample
-already averaged over the step (trapezoid on the inputs as well).
-
-Process noise is added after the transform, from the continuous densities: white gyro noise
-on the attitude, white accelerometer noise on the velocity (and its integral on the
-position), random walks on the biases. No allocation per call.
-
-Layout and cost. numpy costs about a microsecond per call on arrays this small, more when
-it broadcasts or when the innermost loop is short (a quaternion's 4 components), and its
-transcendental functions cost per element: so the propagated points are held as columns
-(components x points), every kernel runs along rows of 31 or 62 points without
-broadcasting, the sines and cosines run once per point, and the work is grouped into as few
-calls as the formulas allow (the work arrays are made once, with every view of them):
-
-* everything linear in the error, with its offsets, is one product ``[W | c] [chi | 1]^T``:
-  the attitude errors, the rotation increments, the specific forces (repeated as the
-  rotations need them) and the linear part of the position and velocity errors;
-* the 62 quaternions are copied by one product into the rows of a work array ``Z`` ordered
-  so that the 10 distinct products ``q_i q_j`` of every quaternion (for the rotations) and
-  the 16 products ``e_a dq_b`` of each point's pair (for the attitude) are each one
-  elementwise product of two row windows of ``Z``;
-* the two rotations of the specific force are then one product with a constant tensor (both
-  rotation matrices, the ``f +`` of the trapezoid folded into the second through
-  ``|dq| = 1``), two elementwise products and a summing product, and the nominal rotation
-  with the ``dt`` factors and the linear part one last product;
-* the attitude triple product is one bilinear map of ``(exp(dtheta), dq)`` whose rows are
-  ``(w/2, w/2, w/2, x, y, z)``: the logarithm then needs no broadcasting, and the halved
-  scalar part gives ``2 atan2(|u|, w) / |u|`` without a multiplication by 2.
-
-The result is the same as the point-by-point formulas above to rounding (tested against
-filterpy's unscented transform of the same points).
+Per point: the attitude turned by ``exp(omega dt)``, velocity and position driven by the
+specific force (trapezoidal over the step) plus gravity, biases held (their random walks enter
+through ``Q``); the result as errors relative to the propagated mean, then the process noise
+from the continuous densities. The caller gives the IMU sample averaged over the step. No
+allocation per call; equal to the point-by-point formulas to rounding (tested against
+filterpy's unscented transform). The formulas and the layout: docs/estimation.md.
 """
 
 from __future__ import annotations

@@ -1,29 +1,11 @@
 """The vehicle estimator: the UKF driven by IMU samples, corrected by MoCap poses at their
 capture times, with its guards (NaN, gaps, gating, re-initialisation) and counters.
 
-Pure: samples in (with their times on the stack's clock), state out. Life cycle:
-
-1. not initialised: IMU samples only set the clock; the first valid pose initialises the
-   state at the newest IMU time (position and attitude from the pose, zero velocity, biases
-   kept from before a reset when they are finite and within limits, else zero), with the
-   configured initial covariance;
-2. running: every IMU sample is one prediction over ``dt`` = the sample interval, at least
-   ``dt_min_s``, with the IMU input averaged over the step; a longer interval than
-   ``dt_max_s`` is bridged in equal sub-steps holding that input (above ``gap_s`` it raises
-   IMU_GAP until the next pose; above ``stale_s`` the filter restarts from the next pose);
-   every pose is fused at its capture time
-   (:mod:`.late_fusion`) unless the gate rejects it;
-3. a NaN/Inf IMU sample or pose value, a non-finite state or a covariance that is no longer
-   positive definite resets to 1 (NAN_RESET held until converged again); so does a run of
-   ``max_consecutive_rejects`` gated poses (the filter lost the vehicle: trust the MoCap),
-   provided they move as one body would (within ``reinit_consistency_m`` RMS of a
-   constant-velocity line): a MoCap that reports noise as a tracked body re-initialises
-   nothing, no pose is fused, and MOCAP_STALE makes the state unhealthy after ``stale_s``.
-
-Kernel (``estimation.kernel``, or the constructor's ``kernel``): ``numpy`` runs the numpy
-modules (the tested reference); ``compiled`` runs the prediction, the pose correction and the
-linear carry as compiled kernels (:mod:`.compiled`), the same formulas to rounding
-(tests/estimation/test_compiled.py).
+Pure: samples in (times on the stack's clock), state out. Not initialised until the first
+valid pose; then one prediction per IMU sample (long intervals bridged in sub-steps, IMU_GAP
+and a restart past ``gap_s`` / ``stale_s``) and every pose fused at its capture time unless
+gated; a NaN, a broken covariance or a run of consistent gated poses resets it. The life
+cycle in full: docs/estimation.md.
 """
 
 from __future__ import annotations

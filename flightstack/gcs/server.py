@@ -1,38 +1,11 @@
 """The ground-station link: one non-blocking UDP socket speaking MAVLink 2.
 
-Each executive run of the GCS task calls :meth:`GcsServer.poll` (read what arrived, at most
-``max_datagrams_per_step``, answer it) and :meth:`GcsServer.send_due` (the telemetry streams
-that are due, a few parameter values of a pending list); nothing waits on the network.
-
-**Datagrams.** What one run sends goes out as few datagrams as possible (packets concatenated
-up to 1400 bytes, as PX4 and ArduPilot do; MAVLink parsers read a byte stream): one system
-call per destination per run, and one wake-up of a ground station sharing the CPU.
-
-**Who gets telemetry.** The configured remote (``link.remote_host:remote_port``), and every
-*peer*: an address that sent a valid (and, with a key, correctly signed) packet within
-``peer_timeout_s``, at most ``max_peers`` of them. Answers (COMMAND_ACK, PARAM_VALUE) go to the
-same destinations, as autopilots do, so that every ground station stays consistent.
-
-**Signing.** With a key, every packet must be signed with it, except the message names in
-``signing.allow_unsigned``; refused packets are dropped silently (no answer to a forger) and
-counted by reason (:mod:`.signing`). Outgoing packets are signed with ``signing.link_id``.
-The key changes only while disarmed: :meth:`set_key` (a new key file) raises
-:class:`KeyChangeRefused` while armed, and SETUP_SIGNING over the link is accepted only
-disarmed, signed with the current key, and never to disable signing. A non-loopback
-``bind_host`` with no key is refused before the socket is made (:class:`UnsignedLanRefused`),
-as the config refuses it at load, unless ``link.allow_unsigned_lan``; then it is a warning.
-
-**Parameters.** The ids of ``gcs.parameters`` (:class:`ParamTable`), sent as REAL32 (floats)
-or INT32/UINT8 (integers, booleans) with C-cast float encoding (the value itself in the float
-field, which AUTOPILOT_VERSION announces with PARAM_ENCODE_C_CAST). PARAM_SET is checked by
-the store (range from the config schema, read-only unless a task applies it live); the answer
-is a PARAM_VALUE with the value now in force, i.e. the old one when refused, plus an event
-that says why.
-
-**Commands.** COMMAND_LONG → :func:`.commands.from_command_long` → ``on_command`` (the task:
-publishes it for the mission and returns the MAV_RESULT) → COMMAND_ACK. A resend
-(confirmation > 0) of the same command within ``command_retry_s`` is acknowledged again
-without being executed twice.
+Each run of the GCS task calls :meth:`GcsServer.poll` (read at most
+``max_datagrams_per_step``, answer) and :meth:`GcsServer.send_due` (telemetry due, a few values
+of a pending parameter list); nothing waits on the network. Telemetry and answers go to the
+configured remote and every live peer; with a key every packet must be signed (the key changes
+only while disarmed); PARAM_SET is checked by the store; a resent command is acknowledged, not
+run twice. Details: docs/operations.md, "The ground-station server".
 """
 
 from __future__ import annotations

@@ -1,33 +1,11 @@
 """Calibration of the eddy-current signal: null, lift-off and weld directions, scale.
 
-The recording: the probe brought from the air into contact on base metal, pressed (and,
-optionally, slid over a reference weld), with an estimate of the probe-to-surface gap at
-every sample (from the end-effector estimate and the pipe survey, or a bench fixture). The
-gap only *labels* samples: ``gap <= contact_gap_max_m`` (pressed in: certainly touching,
-whatever the estimate's error) is contact, ``gap >= air_gap_min_m`` is air. The method:
-
-1. **null** ``w_0``: median of the contact samples; **air point**: median of the air samples;
-   **noise**: robust std of sample-to-sample differences in contact (per component);
-2. **scale** ``k``: the lift-off span ``|w_air - w_0|`` is ``air_span_cal`` (100) calibrated
-   units. A calibrated unit is 1 % of the air-to-contact span, so the paper's thresholds
-   (15 and 1.4) are fractions of the probe's own response;
-3. **lift-off direction** ``d_l``: the principal direction, about the null, of the approach
-   samples whose lift-off is in the *range that matters*, ``(0, liftoff_range_factor *
-   w_l_max]`` (30 by default). Lift-off is an arc, not a line: its tangent near contact,
-   not the chord to the air point, is what separates contact from lift-off;
-4. **weld direction** ``d_w``: the principal direction, about the null, of the contact samples
-   that stand out of the lift-off line by more than ``weld_detect_sigma`` noise std (a
-   reference weld crossed in contact); without one, ``d_l`` rotated by the instrument's known
-   ``weld_angle_rad``; neither is an error. The two need not be orthogonal (basis
-   transformation, :mod:`.features`);
-5. **checks**: enough contact, air and approach samples; noise std below
-   ``max_noise_fraction * w_w_min``; the *linearity* of lift-off over the range that matters:
-   the approach samples, binned by ``w_l``, must read a median ``|w_w|`` below
-   ``max_nonlinearity_fraction * w_w_min``, or the arc would be read as weld.
-
-Every failure is a :class:`CalibrationError` subclass whose message says what was found and
-what to do. Pure: arrays in, a :class:`Calibration` out; files are :mod:`flightstack.config.
-inspection`'s business, and the date is the caller's (no clock here).
+From a recording of the probe brought from the air into contact (gap-labelled samples):
+the null and the air point, the scale (the air-to-contact span is ``air_span_cal``), the
+lift-off direction near contact, the weld direction (from a reference weld, or the
+instrument's angle), and the checks of noise and lift-off linearity. Every failure is a
+:class:`CalibrationError` subclass saying what was found and what to do. Pure: arrays in, a
+:class:`Calibration` out; no files, no clock. The method step by step: docs/inspection.md.
 """
 
 from __future__ import annotations

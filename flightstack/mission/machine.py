@@ -14,14 +14,15 @@ contact for ``contact.lost_s`` triggers a re-approach (back off to the stand-off
 normal, push again, resume the scan ``resume_back_s`` before the loss), at most
 ``contact.reapproaches`` times, then an abort.
 
-**Failsafes.** Any active fault (the monitor's, :mod:`.monitor`), an operator abort or land,
-the daemon's stop (SIGTERM: :mod:`flightstack.daemon.safe_stop`), or a contact failure, in
-the air: *retreat* (the probe off the surface along the normal,
-hold, back off from the pipe with the arm folded: :mod:`.maneuvers`) then *safe landing*,
-ending in ``aborted`` with the reason. During the motor start: the motors stop; during the
-climb: the sequence lands; before the start: ``aborted`` at once. A failure of the flight
-sequence itself (a motor emergency) ends the mission in ``aborted``. A fault while the
-failsafe is already under way changes nothing (the reason kept is the first).
+**Failsafes** are the supervisor's (:mod:`flightstack.safety.supervisor`): the machine is
+given its decision (``MissionInputs.safe``) and flies its mode: RETREAT (the probe off the
+surface along the normal, hold, back off from the pipe with the arm folded unless the decision
+says not: :mod:`.maneuvers`) then the *safe landing*; LAND (the climb: the sequence lands; a
+landing under way goes on); MOTOR_STOP (the motor start: the motors stop); ABORT (before the
+take-off: ``aborted`` at once). It ends in ``aborted`` with the decision's reason. Its own
+contact supervision only *requests* an abort (:attr:`MissionMachine.abort_request`, on the
+``mission`` status), which the supervisor decides on. A failure of the flight sequence itself
+(a motor emergency on the ground) ends the mission in ``aborted``: the sequence has acted.
 
 No bus, no clock: :meth:`MissionMachine.step` takes :class:`MissionInputs` and returns
 :class:`MissionOutput`; the task (``flightstack/tasks/mission.py``) measures and acts.
@@ -33,6 +34,7 @@ import enum
 from dataclasses import dataclass, field
 
 from ..control.flight_sequence import Command, Phase
+from ..safety.supervisor import NOMINAL, Decision, Mode
 
 INFO, WARNING, ERROR = 0, 1, 2  # event severities (as core.msgs.Event)
 
@@ -95,17 +97,10 @@ def plan_phase(segment_name: str) -> MissionPhase:
     raise ValueError(f"unknown plan segment '{segment_name}'")
 
 
-# Faults that leave the position to the inertial prediction alone (it drifts within seconds):
-# the retreat goes down at once (maneuvers.retreat, descend_to_z_m).
-POSITION_LOST = ("mocap lost", "estimator unhealthy")
-
-
 class Operator(enum.IntEnum):
-    """Operator requests (the actions of core.msgs.MissionCommand that concern the mission)."""
+    """Operator requests the mission takes itself (abort and land are the supervisor's)."""
 
     START = 5
-    ABORT = 6
-    LAND = 4
 
 
 class Maneuver(enum.Enum):
@@ -135,10 +130,9 @@ class MissionInputs:
     segment: str | None  # name of the segment being played; None: nothing of the mission
     plan_time_s: float | None  # time in the plan of the sample being played (plan segments)
     preflight_failures: tuple[str, ...]  # checks failing now (empty: all pass)
-    faults: tuple[str, ...]  # failsafe conditions active now (the monitor's)
     ec_contact: bool  # the EC says contact
     operator: tuple[Operator, ...] = ()
-    stop: str = ""  # the daemon is asked to stop (SIGTERM): the abort's reason; "" none
+    safe: Decision = NOMINAL  # the supervisor's decision (a failsafe is flown once)
 
 
 @dataclass
@@ -158,6 +152,7 @@ class MissionMachine:
         self.since_s = 0.0
         self.outcome = ""  # "completed" or the abort reason, once final
         self.abort_reason = ""
+        self.abort_request = ""  # the contact supervision's request to the supervisor
         self.reapproaches_done = 0
         self._started = False
         self._checks_ok_since: float | None = None
@@ -180,10 +175,9 @@ class MissionMachine:
             return out
         for op in i.operator:
             self._on_operator(op, i, out)
-        if i.stop:
-            self._failsafe(i, i.stop, out)
-        if self.phase in FINAL:
-            return out
+        if i.safe.failsafe and not self.abort_reason:
+            self._failsafe(i, i.safe, out)
+            return out  # the new phase runs from the next cycle
         {
             MissionPhase.WAITING: self._waiting,
             MissionPhase.PREFLIGHT: self._preflight,
@@ -221,18 +215,13 @@ class MissionMachine:
             self._enter(MissionPhase.TAKEOFF, i.t_s, out)
 
     def _takeoff(self, i: MissionInputs, out: MissionOutput) -> None:
-        if i.faults:
-            self._failsafe(i, i.faults[0], out)
-        elif i.flight is Phase.HOVER:
+        if i.flight is Phase.HOVER:
             out.maneuver = Maneuver.TRANSFER
             self._enter(MissionPhase.TRANSFER, i.t_s, out)
         elif i.flight is Phase.IDLE and i.t_s - self.since_s > 1.0:
             self._final(i.t_s, "take-off refused by the flight sequence", out)
 
     def _flying(self, i: MissionInputs, out: MissionOutput) -> None:
-        if i.faults:
-            self._failsafe(i, i.faults[0], out)
-            return
         if i.flight is Phase.HOVER and i.played:  # a trajectory of the mission has ended
             if self.phase is MissionPhase.TRANSFER:
                 out.maneuver = Maneuver.PLAN
@@ -271,7 +260,7 @@ class MissionMachine:
                 self._contact_due_s = None
                 out.events.append((INFO, "contact"))
             elif self._contact_due_s is not None and i.t_s > self._contact_due_s:
-                self._failsafe(i, "no contact", out)
+                self._request_abort("no contact", out)
             return
         if i.ec_contact:
             self._lost_since = None
@@ -290,7 +279,7 @@ class MissionMachine:
                 self._contact_seen = False
                 self._enter(MissionPhase.REAPPROACH, i.t_s, out)
             else:
-                self._failsafe(i, "contact lost", out)
+                self._request_abort("contact lost", out)
 
     def _landing(self, i: MissionInputs, out: MissionOutput) -> None:
         if i.flight is Phase.IDLE:
@@ -310,26 +299,29 @@ class MissionMachine:
 
     # ---- failsafes and operator -------------------------------------------------------------
 
-    def _failsafe(self, i: MissionInputs, reason: str, out: MissionOutput) -> None:
-        if self.abort_reason:
-            return
-        self.abort_reason = reason
-        out.events.append((ERROR, f"failsafe: {reason}"))
+    def _request_abort(self, reason: str, out: MissionOutput) -> None:
+        """The contact supervision gives up: the supervisor decides (``mission.contact``)."""
+        if not self.abort_request:
+            self.abort_request = reason
+            out.events.append((WARNING, f"abort requested: {reason}"))
+
+    def _failsafe(self, i: MissionInputs, d: Decision, out: MissionOutput) -> None:
+        """Fly the supervisor's decision from this phase (how, not whether)."""
+        self.abort_reason = d.reason
+        out.events.append((ERROR, f"failsafe: {d.reason}"))
         ph = self.phase
         if ph in (MissionPhase.WAITING, MissionPhase.PREFLIGHT):
-            self._final(i.t_s, reason, out)
+            self._final(i.t_s, d.reason, out)
         elif ph is MissionPhase.TAKEOFF:
-            if i.flight is Phase.MOTOR_START:
+            if i.flight is Phase.MOTOR_START or d.mode is Mode.MOTOR_STOP:
                 out.flight = Command.STOP
             elif i.flight is not Phase.IDLE:
                 out.flight = Command.LAND
             self._enter(MissionPhase.SAFE_LANDING, i.t_s, out)
         elif ph in FLYING:
             out.maneuver = Maneuver.RETREAT
-            out.descend = reason in POSITION_LOST
-            # a faulty arm does not follow a fold: the position law, on the measured tip,
-            # would chase the folding reference tip with the vehicle
-            out.fold_arm = reason != "arm fault"
+            out.descend = d.descend
+            out.fold_arm = d.fold_arm
             self._enter(MissionPhase.RETREAT, i.t_s, out)
         # landing, retreat, safe landing: already on the way down
 
@@ -339,10 +331,6 @@ class MissionMachine:
                 self._begin(i, out)
             else:
                 out.events.append((WARNING, f"start refused in {self.phase.value}"))
-        elif op is Operator.ABORT:
-            self._failsafe(i, "operator abort", out)
-        elif op is Operator.LAND:
-            self._failsafe(i, "operator land", out)
 
     def _final(self, t_s: float, reason: str, out: MissionOutput) -> None:
         self.outcome = reason

@@ -112,11 +112,16 @@ def retreat(
     backoff_m: float,
     near_surface_m: float,
     descend_to_z_m: float | None = None,
+    *,
+    landing_clearance_m: float,
 ) -> Trajectory:
     """Away from the pipe from the pose held (see the module). With ``descend_to_z_m`` (the
     position is lost: every second on the inertial prediction counts), the fold and the
     descent to that height after the back-off are one motion, and the landing follows at
-    once."""
+    once. The back-off is ``backoff_m``, or longer where the vertical landing after it would
+    pass the vehicle's clearance cylinder (``model.body_radius_m``) closer than
+    ``landing_clearance_m`` to the pipe (a probe on the top of the pipe: the vehicle is near
+    above it); then it goes across the pipe's axis, away from it."""
     p_E = held.p_W_E
     to_axis = pipe.to_pipe(p_E)
     radial_P = np.array([0.0, to_axis[1], to_axis[2]])
@@ -137,10 +142,12 @@ def retreat(
     if np.linalg.norm(horiz) < 1e-3:  # over the top: back off the way the vehicle looks from
         horiz = -quat_to_rot(a.q_W_R)[:, 0] * np.array([1.0, 1.0, 0.0])
     horiz /= np.linalg.norm(horiz)
+    clear = pipe.radius_m + g.model.body_radius_m + landing_clearance_m
+    horiz, backoff = _landing_backoff(pipe, a.p_W_R, horiz, backoff_m, clear)
     # Back off first, arm and attitude kept (the tip moves away with the vehicle), then level
     # and fold the arm where the probe is far from the pipe (folding first would swing the
     # tip back towards it).
-    b = _shifted(a, backoff_m * horiz)
+    b = _shifted(a, backoff * horiz)
     yaw = rpy_from_rot(quat_to_rot(b.q_W_R))[2]
     level = rot_to_quat(rot_from_rpy(np.array([0.0, 0.0, yaw])))
     parts.append(with_tip_offset(g.goto(a, b, RETREAT_SEGMENT), off))
@@ -159,3 +166,26 @@ def retreat(
     fade = 1.0 - (fold.t_s - fold.t0_s) / fold.duration_s
     parts.append(replace(fold, p_W_E=fold.p_W_E + fade[:, None] * jump))
     return concatenate(parts)
+
+
+def _landing_backoff(
+    pipe: Pipe, p_W_R: np.ndarray, horiz: np.ndarray, backoff_m: float, clear_m: float
+) -> tuple[np.ndarray, float]:
+    """The back-off's horizontal direction and length from ``p_W_R``: ``horiz`` and
+    ``backoff_m`` if the vertical line through the end is ``clear_m`` from the pipe's axis
+    (conservatively the whole line, not its ends), else across the axis, away from it, as
+    far as needed."""
+    n = np.cross([0.0, 0.0, 1.0], pipe.axis_W)  # horizontal, across the axis
+    norm = float(np.linalg.norm(n))
+    if norm < 1e-6:  # a vertical axis: any horizontal way is across it
+        return horiz, backoff_m
+    n /= norm
+    d0 = float((p_W_R - pipe.center_W_m) @ n)
+    if d0 < 0.0:
+        n, d0 = -n, -d0  # n from the axis to the vehicle
+    k = float(horiz @ n)
+    if k >= 0.0 and d0 + backoff_m * k >= clear_m:
+        return horiz, backoff_m
+    if k < 0.5:  # mostly along the axis (or towards it): go across it
+        horiz, k = n, 1.0
+    return horiz, max(backoff_m, (clear_m - d0) / k)

@@ -1,4 +1,4 @@
-"""What the mission watches, as pure functions of measured ages, rates and counters.
+"""What the mission and the supervisor watch: pure functions of ages, rates and counters.
 
 :class:`LinkRates` turns message counts sampled at the mission's rate into rates over a
 sliding window (preflight: every link at ``min_rate_ratio`` of its rate or more).
@@ -7,7 +7,9 @@ persistence (a condition must hold for its time before it is a fault): MoCap los
 estimator unhealthy, imu fault, tk3 link lost, arm fault, EC instrument lost, battery low,
 sustained executive overruns (periods missed or ticks stalled, in every report of the
 executive over ``overrun_sustained_s``), and "log write failed" when ``log_failure`` is
-``land``. Once raised, a fault stays raised (the failsafe does not undo itself).
+``land``. Once raised, a fault stays raised (the failsafe does not undo itself). These are
+facts, not decisions: the supervisor task runs the monitor and the supervisor
+(:mod:`flightstack.safety.supervisor`) decides, in its order, what they mean.
 
 :func:`log_failures` is the preflight's view of the flight log (the logger's ``health``
 report): a start is refused while the log cannot be written or its disk is nearly full.

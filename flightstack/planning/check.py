@@ -1,34 +1,12 @@
 """The control-aware check: the stack's own controller flying the plan on the nominal robot.
 
-The closed loop is the stack's: :class:`flightstack.control.VehicleController` (attitude PID,
-displaced position PID with the dead-zone integral, allocation with saturation and
-anti-windup, the rigid-body feed-forward as configured) and
-:class:`flightstack.control.ArmJointLaw`, at ``control_rate_hz``, with the gains of the
-``control`` section of the stack's configuration. The plant is :mod:`.nominal_plant` (elastic
-arm, holder spring, contact, friction, propeller lag) at ``physics_rate_hz``, with perfect
-state measurements: the check is about the plan and the laws, the estimator is tested
-elsewhere.
-
-What it predicts, at every control step: the probe's air gap while the plan says it is in
-contact, the probe axis against the surface normal, the tip error along the surface, the
-contact force, allocation saturation and the propellers' margins; and unplanned contact.
-
-The task tolerances (air gap, perpendicularity, tracking along the surface) are judged on
-the *scan* (the dwell at the first contact, the passes and the transitions). On the pushes
-along the normal (on and off) the tip meets or leaves the surface by design: there only
-saturation counts. In free space (hovers, holds, approach, departure) the whole tip error is
-judged against its own tolerance, and any contact is unplanned contact.
-
-**Fast-forward** (``fast_forward``): on a stretch where the nominal is a rigid translation at
-constant velocity with a constant configuration (a hover; the cruise of an axial pass, where
-the pipe is invariant under the motion), the closed loop in coordinates relative to the
-nominal is time-invariant: nothing depends on where along the stretch the robot is. Once its
-state changes by less than :data:`SETTLE_TOL` over :data:`SETTLE_WINDOW_S`, the simulation
-cuts the middle of the stretch out: it jumps to :data:`KEEP_BEFORE_END_S` before the
-stretch's end, moving the robot by the nominal displacement and keeping every other state.
-The slow remainder of the transient is therefore still there at the stretch's end instead of
-having decayed over the skipped time, and the skipped time is credited with the figures at
-the jump: both err on the pessimistic side.
+The closed loop is :class:`flightstack.control.VehicleController` and
+:class:`flightstack.control.ArmJointLaw` with the stack's ``control`` gains at
+``control_rate_hz``, on :mod:`.nominal_plant` at ``physics_rate_hz`` with perfect state. It
+predicts the air gap, perpendicularity, tracking, contact force, saturation and margins at
+every control step, judged on the scan, the pushes and free space by their own tolerances.
+Optional fast-forward over time-invariant stretches (pessimistic). Details:
+docs/planning.md.
 """
 
 from __future__ import annotations
@@ -114,14 +92,20 @@ def _sample_refs(traj: Trajectory, t: np.ndarray) -> dict[str, np.ndarray]:
     """Every field at times ``t`` by linear interpolation (quaternions renormalised)."""
     i = np.clip(np.searchsorted(traj.t_s, t, side="right") - 1, 0, traj.n - 2)
     f = np.clip((t - traj.t_s[i]) / (traj.t_s[i + 1] - traj.t_s[i]), 0.0, 1.0)[:, None]
-    out = {}
-    for name in ("p_W_R", "v_W_R", "a_W_R", "omega_R", "domega_R", "q_arm", "dq_arm", "p_W_E"):
-        a = getattr(traj, name)
-        out[name] = a[i] + f * (a[i + 1] - a[i])
-    for name in ("q_W_R", "q_W_I"):
-        a = getattr(traj, name)
-        b = np.where((a[i] * a[i + 1]).sum(1, keepdims=True) < 0, -a[i + 1], a[i + 1])
-        q = a[i] + f * (b - a[i])
+    # every field side by side: two gathers instead of two per field (the same arithmetic)
+    lin = ("p_W_R", "v_W_R", "a_W_R", "omega_R", "domega_R", "q_arm", "dq_arm", "p_W_E")
+    quats = ("q_W_R", "q_W_I")
+    cols = [getattr(traj, name) for name in lin + quats]
+    ends = np.cumsum([0] + [c.shape[1] for c in cols])
+    table = np.concatenate(cols, axis=1)
+    a0, a1 = table[i], table[i + 1]
+    n_lin = ends[len(lin)]
+    mixed = a0[:, :n_lin] + f * (a1[:, :n_lin] - a0[:, :n_lin])
+    out = {name: mixed[:, ends[j] : ends[j + 1]] for j, name in enumerate(lin)}
+    for j, name in enumerate(quats, start=len(lin)):
+        a, b = a0[:, ends[j] : ends[j + 1]], a1[:, ends[j] : ends[j + 1]]
+        b = np.where((a * b).sum(1, keepdims=True) < 0, -b, b)
+        q = a + f * (b - a)
         out[name] = q / np.linalg.norm(q, axis=1, keepdims=True)
     out["in_contact"] = traj.in_contact[i]
     out["segment"] = traj.segment[i]

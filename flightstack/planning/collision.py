@@ -26,12 +26,14 @@ import numpy as np
 
 from ..model.planar import ArmPlane, arm_points_R
 from ..model.robot_model import RobotModel
+from . import collision_kernel
 from .pipe import Pipe, signed_distance_local
 
 HUB_RADIUS_M = 0.12
 GEAR_RADIUS_FRACTION = 0.6  # of frame_radius_m
 FRAME_ARM_SPHERE_M = 0.015
 LINK_SPHERE_M = 0.02
+LINK_SPHERES_PER_LINK = 6
 PROP_RING_POINTS = 12
 
 
@@ -109,7 +111,11 @@ def vehicle_spheres(model: RobotModel, prop_radius_m: float) -> Spheres:
 
 
 def arm_spheres_R(
-    ap: ArmPlane, q_arm: np.ndarray, probe_length_m: float, n_per_link: int = 6, pts=None
+    ap: ArmPlane,
+    q_arm: np.ndarray,
+    probe_length_m: float,
+    n_per_link: int = LINK_SPHERES_PER_LINK,
+    pts=None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(centres (..., M, 3), radii (M,))`` along link 1, and link 2 + tool up to the probe."""
     pts = arm_points_R(ap, q_arm) if pts is None else pts
@@ -142,6 +148,7 @@ def vehicle_clearance(
     R_W_R: np.ndarray,
     exact_below_m: float = np.inf,
     r_index: np.ndarray | None = None,
+    kernels: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(pipe clearance, sphere index, ground clearance)`` of N vehicle poses.
 
@@ -151,12 +158,18 @@ def vehicle_clearance(
     refined: the clearance is then exact below ``exact_below_m`` and a lower bound above it
     (the index then points at the group's first sphere). A group's spheres are rotated only
     for the poses that refine it (a plan's validation: 14k poses, most far from the pipe).
+
+    ``kernels`` (the default): the compiled loop :func:`.collision_kernel.clearance_loop`;
+    False: the numpy code below, the reference it is tested against (the same figures to
+    rounding, tests/planning/test_collision_kernel.py).
     """
     p = np.asarray(p_W_R, dtype=float).reshape(-1, 3)
     R = np.asarray(R_W_R, dtype=float).reshape(-1, 3, 3)
     ri = None if r_index is None else np.asarray(r_index).reshape(-1)
     h, rad_p = 0.5 * pipe.length_m, pipe.radius_m
     RP = np.einsum("ij,mjk->mik", pipe.R_W_P.T, R)  # R_P_W R, once per rotation
+    if kernels:
+        return _clearance_kernel(pipe, ground_z_m, spheres, p, R, RP, exact_below_m, ri)
 
     def in_p(centres_R: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
         """Sphere centres (n, K, 3) in P of the poses ``rows`` (None: every pose)."""
@@ -194,6 +207,88 @@ def vehicle_clearance(
     z = p[:, 2:3] + (z_off if ri is None else z_off[ri])
     ground = (z - spheres.radii_m).min(axis=1) - ground_z_m
     return d[rows, k], ids[rows, k], ground
+
+
+def _clearance_kernel(pipe, ground_z_m, spheres: Spheres, p, R, RP, exact_below_m, ri):
+    """:func:`vehicle_clearance` on the compiled loop (its arguments already as arrays)."""
+    lay = _group_layout(spheres)
+    n = p.shape[0]
+    f = _arr
+    ri = np.arange(n, dtype=np.int64) if ri is None else f(ri, dtype=np.int64)
+    d, ids, ground = np.empty(n), np.empty(n, dtype=np.int64), np.empty(n)
+    collision_kernel.clearance_loop(
+        f((p - pipe.center_W_m) @ pipe.R_W_P), f(p[:, 2]), f(RP), f(R[:, 2, :]), ri,
+        *lay, float(pipe.radius_m), 0.5 * float(pipe.length_m), float(exact_below_m),
+        float(ground_z_m), d, ids, ground,
+    )  # fmt: skip
+    return d, ids, ground
+
+
+def arm_and_wake(
+    pipe: Pipe,
+    model: RobotModel,
+    probe_length_m: float,
+    prop_radius_m: float,
+    wake_length_m: float,
+    p_W_R: np.ndarray,
+    R_W_R: np.ndarray,
+    r_index: np.ndarray,
+    pts: dict[str, np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(link clearance, wake intrusion)`` of N candidates on the compiled loop
+    (:func:`.collision_kernel.arm_and_wake_loop`): what :func:`arm_spheres_R` with
+    :func:`spheres_clearance`, and :func:`wake_intrusion`, give (to rounding). ``p_W_R``
+    (N, 3), ``R_W_R`` (M, 3, 3) with ``r_index`` (N,), ``pts`` the arm's points (N, 3) in R."""
+    f = _arr
+    n = p_W_R.shape[0]
+    link, wake = np.empty(n), np.empty(n)
+    collision_kernel.arm_and_wake_loop(
+        f(p_W_R, dtype=float), f(R_W_R, dtype=float), f(r_index, dtype=np.int64),
+        f(pts["base"], dtype=float), f(pts["elbow"], dtype=float), f(pts["tip"], dtype=float),
+        f(pts["z_E"], dtype=float), np.linspace(0.15, 1.0, LINK_SPHERES_PER_LINK),
+        float(probe_length_m), LINK_SPHERE_M, f(pipe.center_W_m, dtype=float),
+        f(pipe.R_W_P, dtype=float), float(pipe.radius_m), 0.5 * float(pipe.length_m),
+        f(model.p_R_rotor_m, dtype=float), f(model.z_R_rotor, dtype=float),
+        float(prop_radius_m), float(wake_length_m),
+        f(pipe.center_W_m - 0.5 * pipe.length_m * pipe.axis_W, dtype=float),
+        f(pipe.length_m * pipe.axis_W, dtype=float), link, wake,
+    )  # fmt: skip
+    return link, wake
+
+
+def _group_layout(spheres: Spheres) -> tuple[np.ndarray, ...]:
+    """The spheres' arrays as :func:`.collision_kernel.clearance_loop` takes them (cached)."""
+    lay = _LAYOUTS.get(id(spheres))
+    if lay is not None and lay[0] is spheres:
+        return lay[1]
+    f = _arr
+    g = spheres.group
+    n_groups = len(spheres.bound_radii_m)
+    members = [np.flatnonzero(g == k) for k in range(n_groups)]
+    start = np.concatenate([[0], np.cumsum([m.size for m in members])]).astype(np.int64)
+    out = (
+        f(spheres.centres_R, dtype=float),
+        f(spheres.radii_m, dtype=float),
+        np.flatnonzero(g < 0).astype(np.int64),
+        f(spheres.bound_centres_R, dtype=float),
+        f(spheres.bound_radii_m, dtype=float),
+        np.array([m[0] for m in members], dtype=np.int64),
+        np.concatenate(members).astype(np.int64) if members else np.zeros(0, np.int64),
+        start,
+    )
+    _LAYOUTS.clear()  # one robot at a time
+    _LAYOUTS[id(spheres)] = (spheres, out)
+    return out
+
+
+_LAYOUTS: dict[int, tuple[Spheres, tuple]] = {}
+
+
+def _arr(x, dtype=float) -> np.ndarray:
+    """``x`` as the kernels take it: C-contiguous and writeable (the types they are warmed up
+    with; a read-only array would be another signature)."""
+    a = np.ascontiguousarray(x, dtype=dtype)
+    return a if a.flags.writeable else a.copy()
 
 
 def _segment_distance(p0, d0, q0, d1) -> np.ndarray:

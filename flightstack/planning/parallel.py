@@ -9,6 +9,11 @@ so the check itself is not split; it runs whole, in a forked child, while the pa
 validates. The child runs the same code on the same inputs (a fork copies them), so the
 result is bit for bit the serial one; it comes back pickled through a pipe.
 
+It pays only where a core is idle: the fork of the planning process (~15-20 ms) and the
+copy-on-write faults the parent then takes while validating are a fixed cost, against the
+overlap of a check and a validation of some tens of milliseconds each. The planner therefore
+uses it only when asked (``Planner(..., parallel=True)``).
+
 If the validation rejects the knots (and the planner re-times them), the speculative check
 is cancelled. Where ``fork`` is not available, or with ``OTHEX_PLAN_SERIAL=1`` in the
 environment, the check runs in the caller when its result is asked for.

@@ -63,6 +63,7 @@ JOINT_HEADROOM = 0.9
 CONTACT_SEGMENTS = ("contact", "take-off")  # the pushes along the normal
 BUFFER = {"margin": 0.01, "clearance_m": 0.005, "joint_rad": 0.01}
 MAX_SLOWDOWNS = 5
+FREE_SPACE_SEGMENTS = ("approach", "departure")  # timed motions whose poses keep the margin
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,7 +110,7 @@ class Planner:
         control_cfg: Any,
         mission: Any,
         progress: Callable[[str], None] | None = None,
-        parallel: bool = True,
+        parallel: bool = False,
     ):
         self.model, self.mission = model, mission
         self.control_cfg = control_cfg
@@ -124,7 +125,9 @@ class Planner:
             dddq_max_rad_s3=self.limits.dddq_max_rad_s3 * JOINT_HEADROOM,
         )
         self.progress = progress or (lambda _msg: None)
-        # the control-aware check runs beside the validation in a forked child (.parallel)
+        # ``parallel``: the control-aware check runs beside the validation in a forked child
+        # (.parallel). Off by default: the fork and its copy-on-write faults cost more than
+        # the overlap saves unless a core is idle, and a daemon's process has threads.
         self.parallel = parallel
         ms = mission
         self.pipe = Pipe.from_survey(
@@ -367,9 +370,13 @@ class Planner:
                     pending.cancel()
                 if not isinstance(e, PlanningError):
                     raise
-                if e.constraint == "velocity_limits" and slowdowns < MAX_SLOWDOWNS:
-                    # the servo side's elastic compensation adds to the timed link-side rates:
-                    # this segment is played a little slower
+                slower = e.constraint == "velocity_limits" or (
+                    e.constraint == "input_margin" and e.where.piece in FREE_SPACE_SEGMENTS
+                )
+                if slower and slowdowns < MAX_SLOWDOWNS:
+                    # the servo side's elastic compensation adds to the timed link-side rates;
+                    # in free space the accelerations eat into the input margin (the poses
+                    # keep it): this segment is played a little slower
                     slowdowns += 1
                     factors[e.where.piece] = factors.get(e.where.piece, 1.0) * 0.9
                     self.progress(f"validation: {e.detail} in {e.where.piece}; slower")

@@ -1,30 +1,11 @@
 """Global redundancy resolution over the whole contact path: a dynamic program (pure numpy).
 
-Every path sample (stage) gets a grid of candidate configurations over the three free DoFs
-(:mod:`.configuration`: roll about the probe ``rho``, vehicle ``pitch``, shoulder ``q1``),
-all exactly perpendicular. Each candidate is checked against the hard constraints:
-
-- joints inside their limits with a margin, both link side and servo side (the servos hold
-  the link against gravity and the contact through the elastic joints, see
-  :func:`flightstack.model.elastic.motor_side_joints`);
-- propeller speeds: input margin of the quasi-static wrench (weight at the configuration, the
-  planned contact force along the normal, sliding friction against the motion) at least
-  ``min_input_margin``;
-- clearance of the vehicle (frame, propellers, hub, gear) and of the arm's links to the pipe,
-  and of the vehicle to the ground;
-
-and scored: ``- w_margin margin - w_manip manipulability + w_energy energy + w_clearance
-((c_soft - c) / c_soft)^2`` (``c`` the vehicle's clearance, while below ``c_soft``)
-``+ w_wake wake^2`` (how deep the pipe reaches into the propellers' wakes, in propeller
-radii, :func:`.collision.wake_intrusion`), weighted by the path length each stage stands
-for. Consecutive stages pay ``w_smooth * sum (dx / dx_scale)^2 / du``, a discrete integral of
-the squared path derivative.
-
-The dynamic program finds the path through the stages with the least total cost among all
-grid paths (globally optimal on the grid; a greedy sample-by-sample choice is not): first on
-a coarse grid with bounded steps between stages, then again on a finer grid in a window around
-the coarse optimum with every transition allowed. When a stage has no feasible candidate, the
-error names the constraint that excludes the most candidates that pass all the others.
+Every path stage gets a grid of exactly perpendicular candidate configurations over the three
+free DoFs (:mod:`.configuration`), checked against the hard constraints (joint limits link and
+servo side, propeller input margin, clearances) and scored (margin, manipulability, energy,
+clearance, wake, smoothness between stages). The least-cost path through the stages, coarse
+then fine, is globally optimal on the grid; a stage with no feasible candidate raises, naming
+the constraint that excludes the most. The constraints and the cost: docs/planning.md.
 """
 
 from __future__ import annotations
@@ -46,6 +27,7 @@ from ..model.planar import (
 from ..model.robot_model import RobotModel
 from .collision import (
     Spheres,
+    arm_and_wake,
     arm_spheres_R,
     spheres_clearance,
     vehicle_clearance,
@@ -155,12 +137,17 @@ def evaluate(
     pitch: np.ndarray,
     q1: np.ndarray,
     prune: bool = True,
+    kernels: bool = True,
 ) -> Evaluated:
     """Every candidate of every stage (see :func:`.configuration.configurations` for shapes).
 
     With ``prune``, the clearances (the costly part) are computed only for the candidates
     inside the joint limits with enough input margin; the others get NaN clearances (their
     violation masks then say nothing about clearance).
+
+    ``kernels`` (the default): the clearances and the wake intrusion on the compiled loops
+    of :mod:`.collision_kernel`; False: the numpy reference (the same figures to rounding,
+    tests/planning/test_collision_kernel.py).
     """
     m, ap = scene.model, scene.ap
     c = configurations(ap, scene.R0, samples.tip_W, samples.n_in_W, rho, pitch, q1)
@@ -168,15 +155,19 @@ def evaluate(
     R = np.broadcast_to(c["R"][:, :, :, None], (S, A, B, C, 3, 3))
     r_index = np.broadcast_to(np.arange(S * A * B).reshape(S, A, B, 1), shape)
     q, p = c["q"], c["p"]
-    pts = arm_points_R(ap, q)
+    # the joints do not depend on rho, the attitude not on q1: what depends on one only is
+    # computed once and broadcast (the same values, element by element)
+    q_b = q[:, :1]  # (S, 1, B, C, 2)
+    R_b = c["R"][:, :, :, None]  # (S, A, B, 1, 3, 3)
+    pts = arm_points_R(ap, q_b)
     f_marg = tip_forces_W(scene, samples, loads.f_margin_n)[:, None, None, None]
     f_exp = (-loads.f_expected_n[:, None] * samples.n_in_W)[:, None, None, None]
-    u = rotor_u(m, static_wrench_batch(m, ap, R, q, f_marg, pts))
+    u = rotor_u(m, static_wrench_batch(m, ap, R_b, q_b, f_marg, pts))
     margin = margin_of_u(m, u)
     if loads.unloaded is not None and loads.unloaded.any():
-        free = margin_of_u(m, rotor_u(m, static_wrench_batch(m, ap, R, q, None, pts)))
+        free = margin_of_u(m, rotor_u(m, static_wrench_batch(m, ap, R_b, q_b, None, pts)))
         margin = np.where(loads.unloaded[:, None, None, None], np.minimum(margin, free), margin)
-    q_motor = motor_side_joints(m, q, arm_gravity_torque(ap, R, q, f_exp, pts))
+    q_motor = motor_side_joints(m, q, arm_gravity_torque(ap, R_b, q_b, f_exp, pts))
     lo, hi = m.q_min_rad + req.joint_margin_rad, m.q_max_rad - req.joint_margin_rad
     joint_bad = np.any((q < lo) | (q > hi) | (q_motor < lo) | (q_motor > hi), axis=-1)
     margin_bad = margin < req.min_input_margin
@@ -188,19 +179,25 @@ def evaluate(
         ri = r_index.reshape(-1)[sel]
         exact = max(req.min_clearance_m, pref.clearance_soft_m)
         cl, _, gr = vehicle_clearance(
-            scene.pipe, scene.ground_z_m, scene.spheres, flat_p, c["R"], exact, ri
+            scene.pipe, scene.ground_z_m, scene.spheres, flat_p, c["R"], exact, ri, kernels
         )
         sub = {k: np.broadcast_to(v, (*shape, 3)).reshape(-1, 3)[sel] for k, v in pts.items()}
-        cen, rad = arm_spheres_R(ap, None, scene.probe_length_m, pts=sub)
-        Rs = c["R"].reshape(-1, 3, 3)[ri]
-        cen_W = flat_p[:, None, :] + np.matmul(cen, Rs.swapaxes(1, 2))
-        lk, _ = spheres_clearance(scene.pipe, cen_W, rad)
-        wk = wake_intrusion(
-            scene.pipe, m, scene.prop_radius_m, scene.wake_length_m, flat_p, c["R"], ri
-        )
+        if kernels:
+            lk, wk = arm_and_wake(
+                scene.pipe, m, scene.probe_length_m, scene.prop_radius_m, scene.wake_length_m,
+                flat_p, c["R"].reshape(-1, 3, 3), ri, sub,
+            )  # fmt: skip
+        else:
+            cen, rad = arm_spheres_R(ap, None, scene.probe_length_m, pts=sub)
+            Rs = c["R"].reshape(-1, 3, 3)[ri]
+            cen_W = flat_p[:, None, :] + np.matmul(cen, Rs.swapaxes(1, 2))
+            lk, _ = spheres_clearance(scene.pipe, cen_W, rad)
+            wk = wake_intrusion(
+                scene.pipe, m, scene.prop_radius_m, scene.wake_length_m, flat_p, c["R"], ri
+            )
         for arr, val in ((clear, cl), (ground, gr), (link, lk), (wake, wk)):
             arr.reshape(-1)[sel] = val
-    manip = manipulability(ap, q)
+    manip = np.broadcast_to(manipulability(ap, q_b), shape)
     u_ref = rotor_u(m, static_wrench_batch(m, ap, np.eye(3), np.zeros(2)))
     energy = (np.maximum(u, 0.0) ** 1.5).sum(axis=-1) / (u_ref**1.5).sum()
     with np.errstate(invalid="ignore"):

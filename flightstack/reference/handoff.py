@@ -10,8 +10,9 @@ a reader refuses a file that is missing, changed or not a trajectory
 :class:`HandoffWriter` writes them (on a worker, never in a tick: 30-60 ms for a 137 s plan
 of 13,709 knots, 4 MB) under a directory of its own, by default a new temporary one removed
 at exit, once per trajectory object;
-:func:`load` returns the trajectory of a message: the object the publisher attached (same
-process: no file read), else the file's.
+:func:`read_knots` returns a message's knot array, checked, without a copy (the player samples
+it as it is); :func:`load` the trajectory: the object the publisher attached (same process: no
+file read), else the file's.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from __future__ import annotations
 import atexit
 import hashlib
 import io
+import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -36,8 +38,8 @@ class HandoffError(TrajectoryError):
     """A hand-off whose file cannot be read back as the trajectory it names."""
 
 
-def encode(traj: Trajectory) -> bytes:
-    """The file's bytes for ``traj``."""
+def knot_array(traj: Trajectory) -> np.ndarray:
+    """The file's array for ``traj`` (read-only): one row per knot, the columns above."""
     data = np.empty((traj.n, N_COLUMNS))
     data[:, 0] = traj.t_s
     col = 1
@@ -46,19 +48,20 @@ def encode(traj: Trajectory) -> bytes:
         col += width
     data[:, col] = traj.in_contact
     data[:, col + 1] = traj.segment
+    data.flags.writeable = False
+    return data
+
+
+def encode(traj: Trajectory) -> bytes:
+    """The file's bytes for ``traj``."""
     buf = io.BytesIO()
-    np.save(buf, data, allow_pickle=False)
+    np.save(buf, knot_array(traj), allow_pickle=False)
     return buf.getvalue()
 
 
-def decode(payload: bytes) -> Trajectory:
-    """The trajectory of a file's bytes; HandoffError if they are not one."""
-    try:
-        data = np.load(io.BytesIO(payload), allow_pickle=False)
-    except (ValueError, OSError, EOFError) as e:
-        raise HandoffError(f"not a trajectory hand-off file: {e}") from None
-    if data.ndim != 2 or data.shape[1] != N_COLUMNS or data.dtype != np.float64:
-        raise HandoffError(f"hand-off array {data.shape} {data.dtype}, expected (N, {N_COLUMNS})")
+def trajectory_of(data: np.ndarray) -> Trajectory:
+    """The trajectory of a knot array (:func:`knot_array`'s layout, as :func:`read_knots`
+    returns it), checked as every trajectory is (TrajectoryError)."""
     cols, col = {}, 1
     for name, width in FIELDS:
         cols[name] = data[:, col : col + width]
@@ -102,6 +105,17 @@ class HandoffWriter:
                 atexit.register(shutil.rmtree, self._dir, True)
         return self._dir
 
+    def __getstate__(self) -> dict:
+        """For a worker's process: the directory made here first (and removed at this
+        process's exit), so that both write into it."""
+        self._directory()
+        return dict(self.__dict__)
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        # the objects are new here: keyed again, so a file written before is not rewritten
+        self._files = {id(v[0]): v for v in self._files.values()}
+
     def next_id(self) -> int:
         """A new id of this issuer (call on the task's thread: the ids follow its order)."""
         self.count += 1
@@ -109,14 +123,14 @@ class HandoffWriter:
 
     def prepare(self, traj: Trajectory) -> None:
         """Write ``traj``'s file now (start-up: a plan handed over later costs no write)."""
-        self._file(traj)
+        self._file(traj, f"start{len(self._files) + 1}")
 
-    def _file(self, traj: Trajectory) -> tuple[Path, int]:
+    def _file(self, traj: Trajectory, name: str) -> tuple[Path, int]:
         known = self._files.get(id(traj))
         if known is not None and known[0] is traj:
             return known[1], known[2]
         payload = encode(traj)
-        path = self._directory() / f"traj-{self.issuer >> 24}-{len(self._files) + 1:06d}.npy"
+        path = self._directory() / f"traj-{self.issuer >> 24}-{name}.npy"
         if len(str(path).encode()) > PATH_MAX:
             raise HandoffError(f"hand-off path longer than {PATH_MAX} bytes: {path}")
         path.write_bytes(payload)
@@ -127,7 +141,7 @@ class HandoffWriter:
         """The message for ``traj`` (unstamped: the publisher sets the times), its file
         written (once per trajectory object: a plan handed over again is not rewritten) and
         the trajectory attached."""
-        path, dig = self._file(traj)
+        path, dig = self._file(traj, f"{traj_id & 0xFFFFFF:06d}")
         msg = TrajectoryHandoff(
             traj_id=traj_id,
             n_knots=traj.n,
@@ -165,20 +179,43 @@ def stamped(msg: TrajectoryHandoff, t_s: float) -> TrajectoryHandoff:
     return msg
 
 
+def read_knots(msg: TrajectoryHandoff) -> np.ndarray:
+    """The knot array of a hand-off's file (:func:`knot_array`'s, read-only, no copy),
+    checked against the message's digest and knot count; HandoffError. For the player: its
+    cost is the file read and the digest, both outside the GIL (call it on a thread), then
+    microseconds of header parsing."""
+    try:
+        with open(msg.path, "rb") as f:
+            buf = bytearray(os.fstat(f.fileno()).st_size)
+            n = f.readinto(buf)
+    except OSError as e:
+        raise HandoffError(f"hand-off {msg.traj_id:#x}: {e}") from None
+    if n != len(buf) or digest(buf) != msg.digest:
+        raise HandoffError(f"hand-off {msg.traj_id:#x}: {msg.path} does not match its digest")
+    try:
+        head = io.BytesIO(bytes(buf[:_HEADER_MAX]))
+        version = np.lib.format.read_magic(head)
+        read_header = getattr(np.lib.format, f"read_array_header_{version[0]}_{version[1]}")
+        shape, fortran, dtype = read_header(head)
+    except (ValueError, AttributeError) as e:
+        raise HandoffError(f"not a trajectory hand-off file: {e}") from None
+    if fortran or dtype != np.float64 or len(shape) != 2 or shape[1] != N_COLUMNS:
+        raise HandoffError(f"hand-off array {shape} {dtype}, expected (N, {N_COLUMNS})")
+    if shape[0] != msg.n_knots or len(buf) != head.tell() + shape[0] * N_COLUMNS * 8:
+        raise HandoffError(f"hand-off {msg.traj_id:#x}: {shape[0]} knots, the message says "
+                           f"{msg.n_knots}")  # fmt: skip
+    data = np.frombuffer(buf, dtype=np.float64, offset=head.tell()).reshape(shape)
+    data.flags.writeable = False
+    return data
+
+
+_HEADER_MAX = 4096  # bytes: np.save's header of a 2-D float64 array is 128
+
+
 def load(msg: TrajectoryHandoff) -> Trajectory:
-    """The trajectory of a hand-off: the attached object, else the file (checked against
-    the message's digest and knot count); HandoffError."""
+    """The trajectory of a hand-off: the attached object, else the file's (read and checked
+    by :func:`read_knots`); HandoffError."""
     traj = msg.attached
     if traj is not None:
         return traj
-    try:
-        payload = Path(msg.path).read_bytes()
-    except OSError as e:
-        raise HandoffError(f"hand-off {msg.traj_id:#x}: {e}") from None
-    if digest(payload) != msg.digest:
-        raise HandoffError(f"hand-off {msg.traj_id:#x}: {msg.path} does not match its digest")
-    traj = decode(payload)
-    if traj.n != msg.n_knots:
-        raise HandoffError(f"hand-off {msg.traj_id:#x}: {traj.n} knots, the message says "
-                           f"{msg.n_knots}")  # fmt: skip
-    return traj
+    return trajectory_of(read_knots(msg))

@@ -51,8 +51,10 @@ def write_trajectory(path: str | Path, traj: Trajectory, metadata: dict[str, str
     for k, v in meta.items():
         buf.write(f"# {k}: {v}\n")
     buf.write(",".join(column_names()) + "\n")
-    for row, c, s in zip(data, traj.in_contact, traj.segment, strict=True):
-        buf.write(",".join(repr(float(x)) for x in row) + f",{int(c)},{int(s)}\n")
+    # Python floats' repr: the shortest text that reads back to the same double
+    for row, c, s in zip(data.tolist(), traj.in_contact.tolist(), traj.segment.tolist(),
+                         strict=True):  # fmt: skip
+        buf.write(",".join(map(repr, row)) + f",{int(c)},{int(s)}\n")
     Path(path).write_text(buf.getvalue(), encoding="utf-8")
 
 

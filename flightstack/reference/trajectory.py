@@ -128,11 +128,11 @@ class Trajectory:
         cubics, nlerp = _interval_cubics(self)
         object.__setattr__(self, "_cubics", _ro(cubics))
         object.__setattr__(self, "_nlerp", nlerp)
-        # for the player's compiled sample (.sample_kernel): the knots packed, the flags as
-        # floats
-        packed = np.hstack([getattr(self, name) for name in _PACK_ORDER])
-        object.__setattr__(self, "_packed", _ro(packed))
-        object.__setattr__(self, "_nlerp_f", _ro(np.array(nlerp, dtype=float)))
+
+    def __reduce__(self):
+        """Pickled as its knots, the derived forms rebuilt from them (the same values): a
+        worker's process gets the same trajectory for a fifth of the bytes."""
+        return _from_knots, tuple(getattr(self, name) for name in _KNOTS)
 
     @property
     def n(self) -> int:
@@ -232,6 +232,19 @@ def _interval_cubics(tr: Trajectory) -> tuple[np.ndarray, list[bool]]:
     C[:, 2, _POS] = 3.0 * (p1 - p0) - 2.0 * d0 - d1
     C[:, 3, _POS] = 2.0 * (p0 - p1) + d0 + d1
     return C, nlerp.tolist()
+
+
+_KNOTS = ("t_s", *(name for name, _ in FIELDS), "in_contact", "segment")
+
+
+def _from_knots(*arrays: np.ndarray) -> Trajectory:
+    """The trajectory of knots that were one (unpickling): no check, no normalisation."""
+    tr = object.__new__(Trajectory)
+    for name, a in zip(_KNOTS, arrays, strict=True):
+        a.flags.writeable = False
+        object.__setattr__(tr, name, a)
+    tr._derive()
+    return tr
 
 
 def slerp(q0: np.ndarray, q1: np.ndarray, u: float) -> np.ndarray:

@@ -15,8 +15,10 @@ still times the whole cycle against its budget.
 **Stale and unhealthy inputs** (older than ``control.safety.stale_s``, 0.5 s), checked in this
 fixed order each cycle, each a bit of :attr:`ControllerTask.flags`:
 
-1. ``state`` stale, missing or not ``healthy``: a safe output, by what is left of the
-   estimate (:meth:`ControllerTask.safe_mode`):
+1. ``state`` stale, missing or not ``healthy``: a safe output, the law the supervisor's
+   estimator rules allow on what is left of the estimate (:meth:`ControllerTask.safe_mode`,
+   :func:`flightstack.safety.supervisor.control_law`; the vehicle's safe mode, retreat or
+   landing, is the supervisor task's decision, flown by the mission):
 
    - INERTIAL_VELOCITY: the state is fresh, the IMU flows (no IMU, NaN or initialisation
      flag) and the attitude and velocity 1-sigma are within ``control.safety``'s inertial
@@ -93,14 +95,15 @@ from ..estimation.health import Flag
 from ..model.arm_terms import kinematic_ee
 from ..model.quat_floats import rot_from_quat
 from ..model.robot_model import RobotModel
+from ..safety.supervisor import Law, StateReport, control_law
 from .live_params import SectionUpdates
 
 STATE_STALE, REF_STALE, EE_STALE, ARM_STALE = 1, 2, 4, 8
 NORMAL, INERTIAL_VELOCITY, INERTIAL_ATTITUDE, EMERGENCY = (
-    "normal",
-    "inertial velocity",
-    "inertial attitude",
-    "emergency",
+    Law.NORMAL.value,
+    Law.INERTIAL_VELOCITY.value,
+    Law.INERTIAL_ATTITUDE.value,
+    Law.EMERGENCY.value,
 )
 # State flags that leave no usable attitude (estimation/health.py)
 # no inertial prediction to fall back on (MOCAP_ONLY: the state already is the MoCap's alone)
@@ -374,16 +377,22 @@ class ControllerTask(Task):
     # ---- safe outputs -----------------------------------------------------------------------
 
     def safe_mode(self, st: State | None, t_s: float) -> str:
-        """Which safe output what is left of the state allows (see the module)."""
+        """Which safe output what is left of an unusable state allows: the supervisor's
+        law rules on this cycle's report of it."""
         p = self.params
-        if st is None or t_s - st.t_sample_s > p.stale_s or st.flags & _NO_ATTITUDE:
-            return EMERGENCY
-        cov = st.cov_diag
-        if max(cov[6], cov[7], cov[8]) > p.inertial_attitude_std_max_rad**2:
-            return EMERGENCY
-        if max(cov[3], cov[4], cov[5]) > p.inertial_velocity_std_max_m_s**2:
-            return INERTIAL_ATTITUDE
-        return INERTIAL_VELOCITY
+        if st is None:
+            report = StateReport(False, False, True, False, False)
+        else:
+            cov = st.cov_diag
+            att_var, vel_var = max(cov[6], cov[7], cov[8]), max(cov[3], cov[4], cov[5])
+            report = StateReport(
+                usable=False,
+                fresh=not t_s - st.t_sample_s > p.stale_s,
+                attitude_lost=bool(st.flags & _NO_ATTITUDE),
+                attitude_std_ok=not att_var > p.inertial_attitude_std_max_rad**2,
+                velocity_std_ok=not vel_var > p.inertial_velocity_std_max_m_s**2,
+            )
+        return control_law(report)[0].value
 
     def _safe_output(self, t_s: float, st, ref, flags: int, q_arm) -> None:
         mode = self.safe_mode(st, t_s)

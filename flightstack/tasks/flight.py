@@ -41,7 +41,6 @@ an emergency stop after ``flight.motor_stop_timeout_s``).
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
@@ -71,13 +70,13 @@ from ..core.msgs import (
     State,
     TrajectoryHandoff,
 )
-from ..core.worker import Job, Worker
+from ..core.worker import Job, Worker, WorkerDied
 from ..model.arm import joint_pos_from_motor
 from ..model.robot_model import RobotModel
 from ..reference.check import check_trajectory
 from ..reference.generators import MotionLimits
 from ..reference.handoff import HandoffWriter, first_knot, load, relay
-from ..reference.trajectory import Trajectory, TrajectoryError
+from ..reference.trajectory import TrajectoryError
 from .controller import is_fresh
 from .reference_player import ref_point
 
@@ -87,15 +86,14 @@ _NAN = math.nan
 
 
 class _Generation:
-    """A trajectory the sequence asked for, not made yet: the call that makes it."""
+    """A trajectory the sequence asked for, not made yet: the :class:`FlightTrajectories`
+    method that makes it, its arguments, and the reference tip's calibration of that moment
+    (the worker's generator is its own copy)."""
 
-    __slots__ = ("args", "fn")
+    __slots__ = ("args", "method", "tip_residual_R")
 
-    def __init__(self, fn, args):
-        self.fn, self.args = fn, args
-
-    def make(self) -> Trajectory:
-        return self.fn(*self.args)
+    def __init__(self, method: str, args: tuple, tip_residual_R: np.ndarray):
+        self.method, self.args, self.tip_residual_R = method, args, tip_residual_R
 
 
 class _Given:
@@ -112,9 +110,6 @@ class _Given:
             raise IndexError("a hand-off not loaded yet has only its first knot")
         return first_knot(self.msg)
 
-    def make(self) -> Trajectory:
-        return load(self.msg)
-
 
 class _DeferredTrajectories:
     """The sequence's :class:`FlightTrajectories` whose generators return a
@@ -127,14 +122,38 @@ class _DeferredTrajectories:
     def __getattr__(self, name):
         return getattr(self._inner, name)
 
+    def _deferred(self, method: str, args: tuple) -> _Generation:
+        return _Generation(method, args, self._inner.tip.residual_R.copy())
+
     def ground_hold(self, *args) -> _Generation:
-        return _Generation(self._inner.ground_hold, args)
+        return self._deferred("ground_hold", args)
 
     def takeoff(self, *args) -> _Generation:
-        return _Generation(self._inner.takeoff, args)
+        return self._deferred("takeoff", args)
 
     def landing(self, *args) -> _Generation:
-        return _Generation(self._inner.landing, args)
+        return self._deferred("landing", args)
+
+
+class TrajectoryMaker:
+    """The flight task's trajectories, made (or loaded) and checked on the worker (sent to
+    it once): :meth:`prepare` gives the hand-off to play."""
+
+    def __init__(self, model: RobotModel, traj: FlightTrajectories, handoffs: HandoffWriter):
+        self.model, self.traj, self.handoffs = model, traj, handoffs
+
+    def prepare(self, play: _Generation | _Given, traj_id: int) -> TrajectoryHandoff:
+        if isinstance(play, _Given):
+            traj = load(play.msg)
+        else:
+            self.traj.tip.residual_R = play.tip_residual_R
+            traj = getattr(self.traj, play.method)(*play.args)
+        problems = check_trajectory(self.model, traj)
+        if problems:
+            raise TrajectoryError("trajectory refused: " + "; ".join(problems))
+        if isinstance(play, _Given):  # the sender's file: passed on as it is
+            return relay(play.msg, traj, 0.0)
+        return self.handoffs.write(traj, traj_id)
 
 
 class FlightTask(Task):
@@ -168,6 +187,16 @@ class FlightTask(Task):
         self._job: Job | None = None  # the trajectory being made or checked
         self.jobs_late = 0  # wall clock: cycles that found the job not done yet
         ref = control_cfg.reference
+
+        def trajectories() -> FlightTrajectories:
+            return FlightTrajectories(
+                model,
+                MotionLimits.from_config(ref),
+                float(ref.sample_hz),
+                float(ref.landing_speed_m_s),
+                float(ref.touchdown_depth_m),
+            )
+
         self.seq = FlightSequence(
             SequenceParams(
                 auto_takeoff=cfg.auto_takeoff,
@@ -184,16 +213,9 @@ class FlightTask(Task):
                 ramp_up_s=ramp_up_s,
                 ramp_margin_s=1.0 / timing.rate_hz,
             ),
-            _DeferredTrajectories(
-                FlightTrajectories(
-                    model,
-                    MotionLimits.from_config(ref),
-                    float(ref.sample_hz),
-                    float(ref.landing_speed_m_s),
-                    float(ref.touchdown_depth_m),
-                )
-            ),
+            _DeferredTrajectories(trajectories()),
         )
+        self._maker = worker.share(TrajectoryMaker(model, trajectories(), self.handoffs))
         self._given_id = 0  # traj_id of the trajectory last handed to the player
         self._fly_id = 0  # the last traj/fly taken up, and what became of it
         self._fly_result = FlightStatus.FLY_NONE
@@ -235,7 +257,9 @@ class FlightTask(Task):
         if out.play is not None:
             play = out.play
             tid = play.msg.traj_id if isinstance(play, _Given) else self.handoffs.next_id()
-            self._job = self.worker.submit("flight trajectory", self._prepare, play, tid)
+            self._job = self.worker.submit(
+                "flight trajectory", TrajectoryMaker.prepare, self._maker, play, tid
+            )
         if out.reset_integrals:
             self.pub_ctl.publish(
                 ControlCommand(t_s, t_s, action=ControlCommand.RESET_INTEGRALS, source=self.name)
@@ -267,30 +291,17 @@ class FlightTask(Task):
                 continue
             self._fly_result = FlightStatus.FLY_TAKEN
 
-    def _prepare(self, play, traj_id: int) -> TrajectoryHandoff:
-        """On the worker: make (or load) the trajectory, check it, write its hand-off."""
-        traj = play.make()
-        problems = check_trajectory(self.model, traj)
-        if problems:
-            raise TrajectoryError("trajectory refused: " + "; ".join(problems))
-        if isinstance(play, _Given):  # the sender's file: passed on as it is
-            return relay(play.msg, traj, 0.0)
-        return self.handoffs.write(traj, traj_id)
-
     def _hand_over(self, t_s: float, job: Job, out: FlightOutput) -> FlightOutput:
         """Hand the job's trajectory to the player, if done (lockstep: wait for it)."""
-        if self.lockstep:  # a wait the wall clock does not have: not this task's cost
-            t0 = time.perf_counter()
-            if not job.wait(JOB_TIMEOUT_S):
-                raise RuntimeError(f"flight: a trajectory job took over {JOB_TIMEOUT_S:g} s")
-            self.wait_s += time.perf_counter() - t0
+        if self.lockstep:
+            self.wait_s += job.wait_lockstep(JOB_TIMEOUT_S, "flight: a trajectory job")
         if not job.done:
             self.jobs_late += 1
             self._job = job
             return out
         try:
             msg = job.result()
-        except TrajectoryError as e:
+        except (TrajectoryError, WorkerDied) as e:  # a dead worker: as refused
             self._emit(t_s, out.events)
             return self.seq.refused(t_s, str(e))
         msg.t_pub_s = msg.t_sample_s = t_s  # made on the worker, published first here

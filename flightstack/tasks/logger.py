@@ -1,32 +1,11 @@
 """The logger task: every bus topic to the ULog flight log, never blocking the loop.
 
-Interface. The logger *observes* the bus rather than declaring inputs: it records every topic
-that exists, including the executive's own ``health/executive``, ``health/task/*`` and
-``health/topic/*`` (the timing counters) and topics created after start, and it requires none
-of them. It therefore reads the bus it is given at construction (``ctx.bus``), and declares
-only its outputs: ``health`` (component ``logger``: level, logged rate, drops, file size),
-``health/process`` (the process's CPU time, wall time and memory, every ``health_period_s``,
-so that CPU per simulated second can be computed from the log) and ``events``.
-
-**Health.** FAILED with flag ``WRITE_ERROR`` once a write failed (the log is dead from then
-on: :mod:`flightstack.flightlog.writer`), reported at the first run that sees it, not at the
-next period, with an ERROR event ("flight log write failed: ...", a STATUSTEXT on the ground
-station); DEGRADED with ``LOW_SPACE`` while the log's file system has less than
-``logging.min_free_mb`` free, or with the drop flags. The mission's preflight refuses a start
-on either, and in flight applies ``mission.failsafe.log_failure``.
-
-Each run takes the new messages (from one bus queue per topic, decimated to the topic's rate,
-see :mod:`flightstack.flightlog.recorder`), encodes them as ULog records and hands one chunk to the
-writer thread; the cost is this task's execution time in ``health/task/logger``. Parameters
-changed at run time (``params/set``, from the ground station: a declared request) are
-recorded as ULog parameter changes, typed as the config's leaves.
-The log's header keeps the whole stack config (``config_yaml``) and, in a daemon that runs the
-mission task, the survey the run flies (``meta_json.survey``: the mission file's pipe and site,
-:func:`flightstack.config.mission.survey_record`), from which ``flightstack analyze`` takes
-the weld map's coordinates.
-``shutdown`` records what is left and the final counters and closes the file (the executive
-calls it on stop: SIGTERM/SIGINT in ``flightstack run``), after every other task's shutdown
-(``shutdown_last``), so that the events of the links stopping are in the log.
+It observes the bus it is given (every topic, those created after start too) instead of
+declaring inputs, and declares ``health`` (component ``logger``), ``health/process`` and
+``events``. Each run encodes the new messages (decimated per topic) and hands one chunk to the
+writer thread; a write failure is FAILED (``WRITE_ERROR``), low disk space DEGRADED
+(``LOW_SPACE``). It shuts down after every other task. Details: docs/operations.md,
+"The logger task".
 """
 
 from __future__ import annotations

@@ -1,15 +1,15 @@
 """The mission task (50 Hz): runs the inspection mission and its failsafes.
 
 Binds :mod:`flightstack.mission` to the bus. It reads ``state``, ``ref`` (the hand-off and
-segment being played, its time), ``flight`` (the flight sequence's phase, failure, motor
-fault, busy, ground height and reference tip), ``ec/features`` (contact), ``arm/state``,
-``imu``, ``mocap/othex``, ``ec/raw`` and ``battery`` (ages and link rates); its requests are
-the operator's ``mission/cmd`` (the ground station; STOP is the daemon's safe stop: the
-abort "stop requested"), ``health/executive`` (overruns) and the logger's reports on
-``health`` (the flight log: preflight refuses a start while it cannot be written, and a
-write failure in flight is the failsafe "log write failed" or, with
-``mission.failsafe.log_failure: continue``, a warning). It publishes ``mission`` (phase,
-active failsafe) and ``events``.
+segment being played, its time), ``flight`` (the flight sequence's phase, failure, busy,
+ground height and reference tip), ``ec/features`` (contact), ``imu``, ``mocap/othex``,
+``arm/state`` and ``ec/raw`` (link rates, preflight), ``battery`` (preflight) and ``safety``
+(the supervisor's decision: a failsafe is flown from it, :mod:`flightstack.safety.supervisor`;
+the supervisor task watches the links); its requests are the operator's START on
+``mission/cmd`` (ABORT, LAND and the daemon's STOP are the supervisor's) and the logger's
+reports on ``health`` (preflight refuses a start while the flight log cannot be written; with
+``mission.failsafe.log_failure: continue`` a write failure in flight is a warning). It
+publishes ``mission`` (phase, active failsafe, its own abort request) and ``events``.
 
 It acts through the flight task by the bus, like the flight task acts through the player:
 ``flight/cmd`` (take-off, land) and ``traj/fly`` (the transfer, the plan, a re-approach, a
@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import math
 import sys
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,25 +43,20 @@ from ..control.flight_trajectories import TipModel
 from ..core.bus import Bus
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import (
-    ArmState,
     Battery,
     ComponentHealth,
     EcFeatures,
-    EcRaw,
     Event,
-    ExecutiveStats,
     FlightCommand,
     FlightStatus,
-    Imu,
     MissionCommand,
     MissionStatus,
-    MocapPose,
     Reference,
+    SafetyStatus,
     State,
     TrajectoryHandoff,
 )
-from ..core.worker import Job, Worker
-from ..estimation.health import Flag
+from ..core.worker import Job, Worker, WorkerDied
 from ..mission.machine import (
     FINAL,
     OWN_SEGMENTS,
@@ -74,16 +68,7 @@ from ..mission.machine import (
     Operator,
 )
 from ..mission.maneuvers import Generators, reapproach, retreat, transfer
-from ..mission.monitor import (
-    TK3_MOTOR_STREAM_LOW,
-    FaultMonitor,
-    LinkRates,
-    LogReport,
-    Measured,
-    log_failed,
-    log_failures,
-    rate_failures,
-)
+from ..mission.monitor import LinkRates, LogReport, log_failed, log_failures, rate_failures
 from ..planning.pipe import Pipe
 from ..reference.check import check_trajectory
 from ..reference.generators import MotionLimits
@@ -91,17 +76,12 @@ from ..reference.handoff import HandoffWriter, stamped
 from ..reference.trajectory import Trajectory, TrajectoryError
 from .controller import is_fresh
 from .reference_player import ref_point
-
-IMU_FAULT = int(Flag.IMU_FAULT)  # the state is the IMU-free estimate (estimation/imu_fault.py)
+from .supervisor import decision_of
 
 INF = math.inf
 STATUS_PERIOD_S = 0.1  # s, ``mission`` between changes
 JOB_TIMEOUT_S = 30.0  # lockstep: making a maneuver longer than this is a fault, not a wait
-OPERATOR = {
-    MissionCommand.START: Operator.START,
-    MissionCommand.ABORT: Operator.ABORT,
-    MissionCommand.LAND: Operator.LAND,
-}
+OPERATOR = {MissionCommand.START: Operator.START}  # abort, land, stop: the supervisor's
 
 
 class MissionSetupError(RuntimeError):
@@ -124,12 +104,12 @@ class MissionTask(Task):
         "arm/state",
         "imu",
         "mocap/othex",
-        "mocap/ee",
         "ec/raw",
         "battery",
         "flight",
+        "safety",
     )
-    requests = ("mission/cmd", "health", "health/executive")
+    requests = ("mission/cmd", "health")
     outputs = ("mission", "events", "flight/cmd", "traj/fly")
 
     def __init__(
@@ -156,7 +136,6 @@ class MissionTask(Task):
         super().__init__(timing, name)
         self.log_expected = log_expected
         self._log: LogReport | None = None  # the logger's last report
-        self._motor_stream_low = False  # the tk3 link's last report: a motor's M stream low
         self._log_warned = False
         self.worker = worker if worker is not None else Worker("mission")
         self.lockstep = lockstep
@@ -169,7 +148,6 @@ class MissionTask(Task):
         self.handoffs = HandoffWriter(TrajectoryHandoff.MISSION, handoff_dir)
         self.handoffs.prepare(plan.trajectory)  # at start-up: its hand-offs write nothing
         self._cmd_seq = 0
-        self.gen = Generators(model, limits, sample_hz)
         self.expected_hz = expected_hz
         self.calibration_loaded = calibration_loaded
         self.stale_s = stale_s
@@ -178,6 +156,13 @@ class MissionTask(Task):
         self.pipe = Pipe.from_survey(
             pipe.center_W_m, pipe.axis_yaw_rad, pipe.axis_pitch_rad, pipe.diameter_m,
             pipe.length_m,
+        )  # fmt: skip
+        # what the worker makes the maneuvers with, sent to it once (the plan with it)
+        self._maker = self.worker.share(
+            ManeuverMaker(
+                Generators(model, limits, sample_hz), plan.trajectory, self.pipe, mission,
+                cfg.failsafe, self.handoffs,
+            )
         )  # fmt: skip
         self.machine = MissionMachine(
             MissionParams(
@@ -190,40 +175,25 @@ class MissionTask(Task):
                 resume_back_s=cfg.contact.resume_back_s,
             )
         )
-        self.monitor = FaultMonitor(cfg.failsafe)
         self.rates = LinkRates(cfg.preflight.window_s)
-        self._status_key: tuple | None = None  # (phase, failsafe, armed) last published
+        self._status_key: tuple | None = None  # (phase, failsafe, armed, request) published
         self._next_status_s = -INF
         self._flying = 0  # traj_id of the trajectory last handed to the flight task
         self._plan_offset: float | None = None  # t in _flying - t in the plan, plan parts only
         # the hand-off sent and not yet taken up: (traj_id, maneuver, _flying and offset before)
         self._sent: tuple[int, Maneuver, int, float | None] | None = None
         self._flight: FlightStatus | None = None  # the flight task's last status
-        self._mocap_t = -INF  # capture time of the last tracked vehicle MoCap
-        self._mocap_ee_t = -INF  # ... and of the end-effector's
-        self._exec_last: tuple[int, int] | None = None
-        self._imu_last: tuple[int, int] | None = None  # (seq, messages published)
-        self._requests: list[Operator] = []
-        self._stop = ""  # abort() asked, with this reason
         self._announced = False
-        self._overrun_ratio = 0.0
-        self._stall_s = 0.0  # the longest tick lateness of the executive's last report
-        self._exec_report_t: float | None = None  # ... and the report's time
 
     def setup(self, bus: TaskBus) -> None:
         self.sub = {
             "state": bus.latest("state", State),
             "ref": bus.latest("ref", Reference),
             "ec": bus.latest("ec/features", EcFeatures),
-            "arm": bus.latest("arm/state", ArmState),
-            "imu": bus.latest("imu", Imu),
-            "mocap": bus.latest("mocap/othex", MocapPose),
-            "mocap_ee": bus.latest("mocap/ee", MocapPose),
-            "ec_raw": bus.latest("ec/raw", EcRaw),
             "battery": bus.latest("battery", Battery),
         }
         self.sub_flight = bus.latest("flight", FlightStatus)
-        self.sub_exec = bus.latest("health/executive", ExecutiveStats)
+        self.sub_safety = bus.latest("safety", SafetyStatus)
         self.q_health = bus.queue("health", 64, ComponentHealth)
         self.q_cmd = bus.queue("mission/cmd", 8, MissionCommand)
         self.pub_status = bus.publisher("mission", MissionStatus)
@@ -244,13 +214,6 @@ class MissionTask(Task):
         self.pub_flight.publish(
             FlightCommand(t_s, t_s, action=int(cmd), seq=self._cmd_seq, source=self.name)
         )
-
-    def _tip(self) -> TipModel:
-        """The flight sequence's reference tip, as calibrated on the ground."""
-        tip = TipModel(self.model)
-        if self._flight is not None:
-            tip.residual_R = self._flight.tip_residual_R.copy()
-        return tip
 
     def _check_handoff(self, t_s: float) -> None:
         """The hand-off sent, taken up or refused by the flight task since."""
@@ -280,12 +243,9 @@ class MissionTask(Task):
         if not self._announced:  # the log says what was planned (metrics: passes expected)
             self._announced = True
             self._event(t_s, Event.INFO, self._plan_text())
-        measured = self._measure(t_s)
-        # Failsafes watch the flight, from the take-off command on (before it, the preflight
-        # checks judge the same quantities and the vehicle is on the ground).
+        self._measure(t_s)
         watching = m.phase not in (MissionPhase.WAITING, MissionPhase.PREFLIGHT, *FINAL)
-        faults = self.monitor.update(measured) if watching else ()
-        if watching and measured.log_failed and not self._log_warned:
+        if watching and log_failed(self._log) and not self._log_warned:
             self._log_warned = True
             if self.cfg.failsafe.log_failure == "continue":
                 text = "flight log lost: flying on (log_failure: continue)"
@@ -295,11 +255,7 @@ class MissionTask(Task):
         self._take_maneuver(t_s)
         segment, plan_t = self._segment(t_s)
         preflight = m.phase is MissionPhase.PREFLIGHT
-        cmds = self.q_cmd.drain()
-        if any(c.action == MissionCommand.STOP for c in cmds):
-            self._stop = "stop requested"  # the daemon's safe stop
-        ops = tuple(OPERATOR[c.action] for c in cmds if c.action in OPERATOR)
-        ops, self._requests = ops + tuple(self._requests), []
+        ops = tuple(OPERATOR[c.action] for c in self.q_cmd.drain() if c.action in OPERATOR)
         f, ref = self._flight, self.sub["ref"].get()
         out = m.step(
             MissionInputs(
@@ -315,13 +271,11 @@ class MissionTask(Task):
                 segment=segment,
                 plan_time_s=plan_t,
                 preflight_failures=self._preflight(t_s) if preflight else (),
-                faults=faults,
                 ec_contact=ec_contact,
                 operator=ops,
-                stop=self._stop,
+                safe=decision_of(self.sub_safety.get()),
             )
         )
-        self._stop = ""
         if out.maneuver is not None:
             self._fly(t_s, out.maneuver, out.resume_at_s, out.descend, out.fold_arm)
         if out.flight is not None:
@@ -336,7 +290,7 @@ class MissionTask(Task):
         process (``flightstack sitl``'s progress line) costs the loop a Zenoh put 10 times a
         second, not 50 (a put costs ~100 us of the daemon's CPU)."""
         m = self.machine
-        key = (m.phase, m.abort_reason, self.flight_phase in MOTORS_ON)
+        key = (m.phase, m.abort_reason, self.flight_phase in MOTORS_ON, m.abort_request)
         if key == self._status_key and t_s < self._next_status_s:
             return
         self._status_key, self._next_status_s = key, t_s + STATUS_PERIOD_S
@@ -348,6 +302,7 @@ class MissionTask(Task):
                 failsafe=m.abort_reason[:24],
                 phase_time_s=t_s - m.since_s,
                 armed=key[2],
+                abort_request=m.abort_request[:24],
             )
         )
 
@@ -375,66 +330,12 @@ class MissionTask(Task):
             )
         }
 
-    def _measure(self, t_s: float) -> Measured:
-        s = self.sub
-        mc = s["mocap"].get()
-        if mc is not None and mc.tracked:
-            self._mocap_t = max(self._mocap_t, mc.t_sample_s)
-        me = s["mocap_ee"].get()
-        if me is not None and me.tracked:
-            self._mocap_ee_t = max(self._mocap_ee_t, me.t_sample_s)
-        st, arm, imu, raw = s["state"].get(), s["arm"].get(), s["imu"].get(), s["ec_raw"].get()
-        bat = s["battery"].get()
-        ex = self.sub_exec.get()
-        if ex is not None:
-            # Late ticks (slips: the executive fell behind its clock) are what endangers the
-            # control; a task over its budget within an on-time tick does not. In lockstep
-            # the clock waits for the stack: no slip.
-            if self._exec_last is not None and ex.ticks > self._exec_last[0]:
-                d_missed = ex.slips - self._exec_last[1]  # base periods missed
-                d_periods = ex.ticks - self._exec_last[0] + d_missed
-                self._overrun_ratio = d_missed / d_periods
-                self._stall_s = ex.stall_max_us * 1e-6
-                self._exec_report_t = ex.t_sample_s
-            self._exec_last = (ex.ticks, ex.slips)
-        counts = self._counts()
-        self.rates.update(t_s, counts)
+    def _measure(self, t_s: float) -> None:
+        """The preflight's view: the link rates and the logger's last report."""
+        self.rates.update(t_s, self._counts())
         for h in self.q_health.drain():
             if h.component == "logger":
                 self._log = LogReport(h.level, h.flags, h.text)
-            elif h.component == "tk3":
-                self._motor_stream_low = bool(h.flags & TK3_MOTOR_STREAM_LOW)
-        return Measured(
-            t_s=t_s,
-            mocap_age_s=t_s - self._mocap_t,
-            mocap_ee_age_s=t_s - self._mocap_ee_t,
-            state_healthy=bool(is_fresh(st, t_s, self.stale_s) and st.healthy),
-            imu_age_s=self._imu_gap_s(t_s, imu, counts["imu"]),
-            arm_age_s=t_s - arm.t_sample_s if arm is not None else INF,
-            arm_bad=arm is not None and not (arm.ok and not arm.hw_error.any()),
-            ec_age_s=t_s - raw.t_sample_s if raw is not None else INF,
-            battery_v=bat.voltage_v if bat is not None else 0.0,
-            overrun_ratio=self._overrun_ratio,
-            stall_s=self._stall_s,
-            exec_report_t_s=self._exec_report_t,
-            log_failed=log_failed(self._log),
-            motor_fault=self._flight.motor_fault if self._flight is not None else "",
-            motor_stream_low=self._motor_stream_low,
-            imu_fault=st is not None and bool(st.flags & IMU_FAULT),
-        )
-
-    def _imu_gap_s(self, t_s: float, imu: Imu | None, published: int) -> float:
-        """How long the IMU stream has been missing: its age on the wall clock, and, since in
-        lockstep the IMU *is* the clock (a gap does not age anything), the frames the board's
-        sequence numbers say were lost since the last cycle, at the IMU rate."""
-        if imu is None:
-            return INF
-        gap_s = t_s - imu.t_sample_s
-        if self._imu_last is not None:
-            missing = (imu.seq - self._imu_last[0]) - (published - self._imu_last[1])
-            gap_s = max(gap_s, missing / self.expected_hz["imu"])
-        self._imu_last = (imu.seq, published)
-        return gap_s
 
     def _preflight(self, t_s: float) -> tuple[str, ...]:
         pf = self.cfg.preflight
@@ -483,9 +384,10 @@ class MissionTask(Task):
             return
         touchdown = self._touchdown_z() if descend else None
         traj_id = self.handoffs.next_id()
+        tip = self._flight.tip_residual_R.copy() if self._flight is not None else np.zeros(3)
         job = self.worker.submit(
-            maneuver.value, self._make, maneuver, held, resume_at_s, touchdown, fold,
-            self._tip(), traj_id,
+            maneuver.value, ManeuverMaker.make, self._maker, maneuver, held, resume_at_s,
+            touchdown, fold, tip, traj_id,
         )  # fmt: skip
         self._job = (maneuver, job)
 
@@ -495,19 +397,14 @@ class MissionTask(Task):
         if self._job is None:
             return
         maneuver, job = self._job
-        if self.lockstep:  # a wait the wall clock does not have: not this task's cost
-            t0 = time.perf_counter()
-            if not job.wait(JOB_TIMEOUT_S):
-                raise RuntimeError(
-                    f"mission: making {maneuver.value} took over {JOB_TIMEOUT_S:g} s"
-                )
-            self.wait_s += time.perf_counter() - t0
+        if self.lockstep:
+            self.wait_s += job.wait_lockstep(JOB_TIMEOUT_S, f"mission: making {maneuver.value}")
         if not job.done:
             return
         self._job = None
         try:
             msg, offset = job.result()
-        except TrajectoryError as e:
+        except (TrajectoryError, WorkerDied) as e:  # a dead worker: as refused
             self._event(t_s, Event.ERROR, f"{maneuver.value} refused: {e}")
             if maneuver is Maneuver.RETREAT:  # the vehicle lands from where it is
                 self._flight_command(t_s, Command.LAND)
@@ -515,57 +412,6 @@ class MissionTask(Task):
         self.pub_fly.publish(stamped(msg, t_s))
         self._sent = (msg.traj_id, maneuver, self._flying, self._plan_offset)
         self._flying, self._plan_offset = msg.traj_id, offset
-
-    def _make(
-        self,
-        maneuver: Maneuver,
-        held,
-        resume_at_s: float,
-        touchdown_z: float | None,
-        fold: bool,
-        tip: TipModel,
-        traj_id: int,
-    ) -> tuple[TrajectoryHandoff, float | None]:
-        """On the worker: the maneuver's trajectory (its hand-off written) and its offset in
-        the plan."""
-        traj, offset = self._trajectory(maneuver, held, resume_at_s, touchdown_z, fold, tip)
-        retreat_ = maneuver is Maneuver.RETREAT  # refused: the vehicle lands from where it is
-        return self.handoffs.write(traj, traj_id, land_if_refused=retreat_), offset
-
-    def _trajectory(
-        self,
-        maneuver: Maneuver,
-        held,
-        resume_at_s: float,
-        touchdown_z: float | None,
-        fold: bool,
-        tip: TipModel,
-    ) -> tuple[Trajectory, float | None]:
-        """The maneuver's trajectory and its offset in the plan (pure)."""
-        g, plan = self.gen, self.plan.trajectory
-        offset: float | None = None
-        if maneuver is Maneuver.TRANSFER:
-            traj = transfer(g, tip, held, plan)
-        elif maneuver is Maneuver.PLAN:
-            traj, offset = plan, 0.0
-        elif maneuver is Maneuver.REAPPROACH:
-            c = self.mission.contact
-            traj, offset = reapproach(g, held, plan, resume_at_s, c.standoff_m + c.preload_depth_m)
-        else:
-            fs = self.cfg.failsafe
-            traj = retreat(
-                g,
-                tip,
-                held,
-                self.pipe,
-                np.array(self.mission.departure.q_arm_rad) if fold else held.q_arm.copy(),
-                fs.retreat_m,
-                fs.retreat_hold_s,
-                fs.backoff_m,
-                fs.near_surface_m,
-                touchdown_z,
-            )
-        return traj, offset
 
     def _touchdown_z(self) -> float | None:
         """The vehicle's height pressed on the ground it took off from (as its landing)."""
@@ -579,6 +425,63 @@ class MissionTask(Task):
 
 
 # ---- factory ---------------------------------------------------------------------------------
+
+
+class ManeuverMaker:
+    """The mission's maneuvers, made on the worker (pure; sent to it once, the plan with it):
+    :meth:`make` gives the hand-off (its file written) and the offset in the plan."""
+
+    def __init__(self, gen: Generators, plan: Trajectory, pipe: Pipe, mission, failsafe,
+                 handoffs: HandoffWriter):  # fmt: skip
+        self.gen, self.plan, self.pipe, self.handoffs = gen, plan, pipe, handoffs
+        c = mission.contact
+        self.reach_m = c.standoff_m + c.preload_depth_m
+        self.q_arm_departure = np.array(mission.departure.q_arm_rad)
+        fs = failsafe
+        self.retreat = (fs.retreat_m, fs.retreat_hold_s, fs.backoff_m, fs.near_surface_m)
+        self.landing_clearance_m = fs.landing_clearance_m
+
+    def make(
+        self,
+        maneuver: Maneuver,
+        held,
+        resume_at_s: float,
+        touchdown_z: float | None,
+        fold: bool,
+        tip_residual_R: np.ndarray,
+        traj_id: int,
+    ) -> tuple[TrajectoryHandoff, float | None]:
+        tip = TipModel(self.gen.model)
+        tip.residual_R = tip_residual_R
+        traj, offset = self.trajectory(maneuver, held, resume_at_s, touchdown_z, fold, tip)
+        retreat_ = maneuver is Maneuver.RETREAT  # refused: the vehicle lands from where it is
+        return self.handoffs.write(traj, traj_id, land_if_refused=retreat_), offset
+
+    def trajectory(
+        self,
+        maneuver: Maneuver,
+        held,
+        resume_at_s: float,
+        touchdown_z: float | None,
+        fold: bool,
+        tip: TipModel,
+    ) -> tuple[Trajectory, float | None]:
+        """The maneuver's trajectory and its offset in the plan."""
+        g, plan = self.gen, self.plan
+        offset: float | None = None
+        if maneuver is Maneuver.TRANSFER:
+            traj = transfer(g, tip, held, plan)
+        elif maneuver is Maneuver.PLAN:
+            traj, offset = plan, 0.0
+        elif maneuver is Maneuver.REAPPROACH:
+            traj, offset = reapproach(g, held, plan, resume_at_s, self.reach_m)
+        else:
+            q_arm = self.q_arm_departure if fold else held.q_arm.copy()
+            traj = retreat(
+                g, tip, held, self.pipe, q_arm, *self.retreat, touchdown_z,
+                landing_clearance_m=self.landing_clearance_m,
+            )  # fmt: skip
+        return traj, offset
 
 
 def load_plan(cfg: MissionRunConfig, mission: MissionConfig, ctx) -> LoadedPlan:

@@ -1,32 +1,16 @@
 """The ``ukf`` task: the vehicle estimator and the end-effector estimate at 1 kHz.
 
-Reads (queues, so that no sample is lost when a tick is late): ``imu`` (every sample is one
-prediction, ``dt`` from the sample times), ``arm/state`` (motor positions to joints through
-``J_AM``), ``mocap/othex`` (fused at its capture time ``t_sample_s``, however late, within the
-history) and ``mocap/ee`` (the tip offset, against the vehicle state at the same capture
-time). Untracked MoCap frames are counted and skipped. ``wrench`` (what the allocation
-achieved) drives the IMU-free estimate kept warm beside the UKF.
-
-**IMU-free state.** When :class:`~flightstack.estimation.imu_fault.ImuFaultJudge` says so
-(the UKF recovering from an IMU gap or reset: a bridge; the IMU stuck or disagreeing with the
-MoCap: a fault, for the rest of the flight), ``state`` (and the vehicle state under ``ee``)
-comes from the IMU-free estimate (:mod:`flightstack.estimation.mocap_only`), with the
-MOCAP_ONLY bit (and IMU_FAULT for a fault); healthy while that estimate has converged and has
-fresh poses. The mission answers IMU_FAULT with its "imu fault" failsafe.
-
-Publishes every tick, once the estimator was initialised by a first pose: ``state`` (at the
-newest IMU sample time, ``healthy`` and ``flags`` per :mod:`flightstack.estimation.health`;
-after a reset the last values with ``healthy`` false, so no consumer keeps using an old
-state), ``ee`` (when arm samples exist), and every ``health.report_period_s`` a
-``ComponentHealth`` of component "ukf" (level, flags, measured IMU rate, counted errors).
-
-Start-up: with ``estimation.kernel: compiled`` the constructor compiles (or loads from the
-cache) every kernel (:func:`flightstack.estimation.kernels.warm_up`), before the daemon can
-arm: no compilation ever happens in flight.
+Reads queues of ``imu``, ``arm/state``, ``mocap/othex``, ``mocap/ee`` and ``wrench`` (no
+sample lost when a tick is late); publishes ``state`` and ``ee`` every tick once initialised,
+and ``health`` (component "ukf"). ``state`` comes from the IMU-free estimate, with the
+MOCAP_ONLY bit, while :class:`~flightstack.estimation.imu_fault.ImuFaultJudge` says so. With
+``estimation.kernel: compiled`` the constructor compiles every kernel: none compiles in
+flight. Details: docs/estimation.md.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -87,6 +71,9 @@ class UkfTask(Task):
         )  # fmt: skip
         self.untracked = 0  # MoCap frames reported untracked
         self.arm_invalid = 0  # arm states not ok or not finite
+        self.imu_bursts = 0  # ticks whose IMU samples were averaged (more than allowed)
+        self._predicts_max = cfg.imu.predicts_per_tick_max
+        self._dt_max_s = cfg.imu.dt_max_s
         self._published_once = False
         self._next_report_s = -math.inf
         self._imu_count = 0
@@ -108,10 +95,15 @@ class UkfTask(Task):
 
     def step(self, t_s: float) -> None:
         v, ee, alt, judge = self.vehicle, self.ee, self.alt, self.imu_judge
-        for m in self.q_imu.drain():
-            v.imu(m.t_sample_s, m.gyro_R, m.acc_R)
+        samples = self.q_imu.drain()
+        for m in samples:
             judge.sample(m.t_sample_s, m.gyro_R, m.acc_R)
-            self._imu_count += 1
+        self._imu_count += len(samples)
+        if len(samples) <= self._predicts_max:
+            for m in samples:
+                v.imu(m.t_sample_s, m.gyro_R, m.acc_R)
+        else:
+            self._imu_burst(samples)
         w = self.sub_wrench.get()
         if w is not None and w.t_sample_s != alt.t_wrench_s:  # (500 Hz: new every other tick)
             alt.wrench(w.t_sample_s, w.f_R_achieved, w.tau_R_achieved)
@@ -141,6 +133,20 @@ class UkfTask(Task):
             self._publish(t_s, flags)
         if t_s >= self._next_report_s:
             self._report(t_s, flags | (_IMU_FAULT if judge.fault else 0))
+
+    def _imu_burst(self, samples: list) -> None:
+        """More samples than predictions allowed in one tick (they came in a burst: the link
+        was late): consecutive groups averaged, each fed as one sample at its last time
+        (every measurement counts; each group spans at most ``dt_max_s``)."""
+        self.imu_bursts += 1
+        span = samples[-1].t_sample_s - samples[0].t_sample_s
+        n_groups = max(self._predicts_max, math.ceil(span / self._dt_max_s - 1e-9))
+        bounds = np.linspace(0, len(samples), min(n_groups, len(samples)) + 1).round().astype(int)
+        for i, j in itertools.pairwise(bounds.tolist()):
+            group = samples[i:j]
+            gyro = np.mean([m.gyro_R for m in group], axis=0)
+            acc = np.mean([m.acc_R for m in group], axis=0)
+            self.vehicle.imu(group[-1].t_sample_s, gyro, acc)
 
     def _fuse_ee(self, m: MocapPose) -> None:
         v = self.vehicle

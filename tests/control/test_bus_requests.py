@@ -52,8 +52,7 @@ def _same(a, b) -> bool:
         and all(np.array_equal(getattr(a, n), getattr(b, n)) for n, _ in FIELDS)
         and np.array_equal(a.in_contact, b.in_contact)
         and np.array_equal(a.segment, b.segment)
-        and np.array_equal(a._cubics, b._cubics)  # what the player samples
-        and np.array_equal(a._packed, b._packed)
+        and np.array_equal(a._cubics, b._cubics)  # what Trajectory.sample uses
     )
 
 

@@ -17,7 +17,8 @@ from flightstack.core.executive import TaskBus, TaskTiming
 from flightstack.core.msgs import Reference
 from flightstack.model.so3 import exp_so3, rot_to_quat
 from flightstack.reference import generators as gen
-from flightstack.reference.sample_kernel import new_row, sample_packed
+from flightstack.reference.handoff import knot_array
+from flightstack.reference.sample_kernel import CONTACT_COL, SEGMENT_COL, new_row, sample_knots
 from flightstack.reference.trajectory import _FIELD_SLICES, FIELDS, Trajectory
 from flightstack.tasks.reference_player import ReferencePlayerTask
 
@@ -63,15 +64,17 @@ def _times(tr: Trajectory, rng) -> np.ndarray:
 
 def _check_samples(tr: Trajectory, times) -> int:
     row = new_row()
+    K = knot_array(tr)  # what the player plays: a hand-off file's array
     n_slerp = 0
     for t in times:
-        k = sample_packed(tr.t_s, tr._cubics, tr._packed, tr._nlerp_f, float(t), row)
+        k = sample_knots(K, float(t), row)
         ref = tr.sample(float(t))
         for (name, _), sl in zip(FIELDS, _FIELD_SLICES, strict=True):
             np.testing.assert_allclose(
                 row[sl], getattr(ref, name), rtol=0, atol=TOL, err_msg=f"{name} at {t}"
             )
-        assert tr._contact_list[k] == ref.in_contact and tr._segment_list[k] == ref.segment
+        assert (K[k, CONTACT_COL] != 0.0) == ref.in_contact
+        assert int(K[k, SEGMENT_COL]) == ref.segment
         n_slerp += tr.t_s[0] < t < tr.t_s[-1] and not tr._nlerp[k]
     return n_slerp
 
@@ -86,11 +89,22 @@ def test_kernel_samples_large_rotations_as_the_reference():
     assert _check_samples(tr, _times(tr, rng)) > 500  # the slerp path was taken
 
 
+def test_kernel_would_be_caught_on_another_knot(flight):
+    """The comparison can fail: one knot changed by 1e-9 changes its samples."""
+    K = knot_array(flight).copy()
+    K[11, 1] += 1e-9
+    K.flags.writeable = False
+    row = new_row()
+    t = float(flight.t_s[10] + 0.004)
+    sample_knots(K, t, row)
+    assert np.abs(row[_FIELD_SLICES[0]] - flight.sample(t).p_W_R).max() > TOL
+
+
 def test_kernel_would_be_caught_sampling_the_wrong_interval(flight):
     """The comparison can fail: the sample of another time differs."""
     row = new_row()
     t = float(flight.t_s[10] + 0.004)
-    sample_packed(flight.t_s, flight._cubics, flight._packed, flight._nlerp_f, t + 0.003, row)
+    sample_knots(knot_array(flight), t + 0.003, row)
     with pytest.raises(AssertionError):
         np.testing.assert_allclose(row[_FIELD_SLICES[0]], flight.sample(t).p_W_R, rtol=0, atol=TOL)
 

@@ -209,7 +209,8 @@ def test_a_trajectory_read_from_a_file_samples_in_the_compiled_kernel(tmp_path, 
     # A file's columns came back strided (Fortran order) and the compiled sampler, built for
     # C arrays, refused them: a mission's plan_file failed the reference player at every tick.
     from flightstack.core import jit
-    from flightstack.reference.sample_kernel import sample_packed
+    from flightstack.reference.handoff import knot_array
+    from flightstack.reference.sample_kernel import new_row, sample_knots
 
     jit.warm_up()  # as the daemon: compiled for its signatures, no compilation after
     f = tmp_path / "plan.csv"
@@ -217,7 +218,7 @@ def test_a_trajectory_read_from_a_file_samples_in_the_compiled_kernel(tmp_path, 
     back, _ = read_trajectory(f)
     rows = []
     for tr in (traj, back):
-        row = np.zeros(tr._packed.shape[1])
-        sample_packed(tr.t_s, tr._cubics, tr._packed, tr._nlerp_f, 0.37 * tr.t_s[-1], row)
+        row = new_row()
+        sample_knots(knot_array(tr), 0.37 * tr.t_s[-1], row)
         rows.append(row)
     np.testing.assert_allclose(rows[1], rows[0], rtol=0, atol=1e-12)

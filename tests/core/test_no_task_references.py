@@ -206,12 +206,14 @@ def test_the_wiring_check_sees_every_link(built):
         ("arm_control", "params/set"),
         ("ec", "params/set"),
         ("mission", "mission/cmd"),
+        ("supervisor", "mission/cmd"),
+        ("supervisor", "mission"),
     ]:
         assert want in links, want
     topics = ("flight/cmd", "traj/fly", "traj/play", "control/cmd", "params/set", "mission/cmd")
     senders = {o: sorted(t.name for t in tasks if o in t.outputs) for o in topics}
     assert senders == {
-        "flight/cmd": ["gcs", "mission", "safe_stop"],
+        "flight/cmd": ["gcs", "mission", "supervisor"],
         "traj/fly": ["mission"],
         "traj/play": ["flight"],
         "control/cmd": ["flight"],

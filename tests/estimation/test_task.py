@@ -109,3 +109,53 @@ def test_the_task_only_touches_its_declared_topics(model):
     tb = TaskBus(InMemoryBus(), task)
     with pytest.raises(WiringError):
         tb.publisher("wrench")
+
+
+def _fly(model, burst: tuple[float, float] | None, every_k: int = 10):
+    """The synthetic flight through the task; inside ``burst`` (s) the task runs every
+    ``every_k`` ticks only (a late link: the samples come ``every_k`` at a time)."""
+    rng = np.random.default_rng(52)
+    truth = trajectory(DURATION_S)
+    gyro, acc = imu_samples(truth, ImuModel(), rng)
+    vf = mocap_frames(truth, MocapModel(), rng)
+    bus = InMemoryBus()
+    task = UkfTask(TaskTiming(1000.0, 1000.0, 10), model, load_config())
+    task.setup(TaskBus(bus, task))
+    p_imu = bus.publisher("imu", Imu)
+    p_mocap = bus.publisher("mocap/othex", MocapPose)
+    states = bus.queue("state", 10**5)
+    predicts = []  # per run inside the burst: predictions made
+    for k in range(truth.t_s.size):
+        t = float(truth.t_s[k])
+        p_imu.publish(Imu(t, t, seq=k, gyro_R=gyro[k], acc_R=acc[k]))
+        for i in np.flatnonzero(vf.k_available == k):
+            t_c = float(truth.t_s[vf.k_capture[i]])
+            p_mocap.publish(MocapPose(t, t_c, p_W=vf.p_W[i], q_W=vf.q_W[i], tracked=True))
+        inside = burst is not None and burst[0] <= t < burst[1]
+        if inside and k % every_k:
+            continue
+        n0 = task.vehicle.counters.imu_samples
+        task.step(t)
+        if inside:
+            predicts.append(task.vehicle.counters.imu_samples - n0)
+    return task, states.drain(), truth, predicts
+
+
+def test_a_burst_of_imu_samples_costs_two_predictions_and_the_estimate_holds(model):
+    """A late link hands the task 10 samples at a time for 0.5 s: each run predicts twice
+    (the samples averaged in two groups), not ten times, and the estimate stays where the
+    sample-by-sample one is."""
+    ref_task, ref, truth, _ = _fly(model, None)
+    task, got, _, predicts = _fly(model, (1.0, 1.5))
+    assert task.imu_bursts >= 45 and max(predicts) == 2
+    assert ref_task.imu_bursts == 0
+    last_ref, last = ref[-1], got[-1]
+    assert last.t_sample_s == last_ref.t_sample_s
+    assert np.linalg.norm(last.p_W_R - last_ref.p_W_R) < 2e-3
+    assert np.degrees(np.linalg.norm(quat_error(last.q_W_R, last_ref.q_W_R))) < 0.2
+    assert last.healthy
+    # ... and during the burst the estimate tracked the truth as well as it does otherwise
+    k = np.searchsorted(truth.t_s, 1.49)
+    by_t = {round(m.t_sample_s * 1000): m for m in got}
+    m = by_t[round(float(truth.t_s[k]) * 1000)]
+    assert np.linalg.norm(m.p_W_R - truth.p_W[k]) < 0.01

@@ -14,7 +14,7 @@ from pathlib import Path
 from firmware_sim.devices.ports import PtyPort
 from flightstack.config.stack import load_stack
 from flightstack.drivers.tk3 import protocol as tk3
-from flightstack.tasks.fc_link import FcLink
+from flightstack.drivers.tk3.fc_link import FcLink
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -1,4 +1,5 @@
-"""The mission state machine with injected times and flags (no bus, no clock)."""
+"""The mission state machine with injected times and flags (no bus, no clock); its failsafes
+are the supervisor's decisions (flightstack.safety.supervisor), made here by the policy itself."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from flightstack.mission.machine import (
     MissionPhase,
     Operator,
 )
+from flightstack.safety.supervisor import Report, Where, decide
 
 P = MissionParams(
     auto_start=True,
@@ -36,11 +38,20 @@ def inputs(t, flight=Phase.IDLE, **kw) -> MissionInputs:
         segment=None,
         plan_time_s=None,
         preflight_failures=(),
-        faults=(),
         ec_contact=False,
     )
     base.update(kw)
     return MissionInputs(**base)
+
+
+def safe(where=Where.FLYING, *faults, **kw):
+    """The supervisor's decision for these reports."""
+    return decide(Report(where, frozenset(faults), **kw))
+
+
+def requested(m: MissionMachine):
+    """The supervisor's decision on the machine's own abort request."""
+    return safe(Where.FLYING, mission_abort=m.abort_request)
 
 
 def to_takeoff(m: MissionMachine) -> float:
@@ -133,6 +144,8 @@ def test_no_contact_after_the_push_retreats_then_lands_aborted():
     out = m.step(inputs(22.9, Phase.MANEUVER, segment="dwell", plan_time_s=11.9))
     assert out.maneuver is None  # 2.9 s < contact timeout
     out = m.step(inputs(23.1, Phase.MANEUVER, segment="pass 1", plan_time_s=12.1))
+    assert out.maneuver is None and m.abort_request == "no contact"  # the supervisor decides
+    out = m.step(inputs(23.12, Phase.MANEUVER, segment="pass 1", safe=requested(m)))
     assert out.maneuver is Maneuver.RETREAT and m.phase is MissionPhase.RETREAT
     assert m.abort_reason == "no contact"
     out = m.step(inputs(30.0, Phase.HOVER, played=True))
@@ -182,7 +195,9 @@ def test_contact_loss_reapproaches_once_then_aborts():
     out = m.step(scan(42.0, contact=True, plan_t=19.0))
     assert m.phase is MissionPhase.SCAN and out.maneuver is None
     m.step(scan(50.0, contact=False, plan_t=27.0))
-    out = m.step(scan(51.2, contact=False, plan_t=28.2))
+    m.step(scan(51.2, contact=False, plan_t=28.2))
+    assert m.abort_request == "contact lost"
+    out = m.step(scan(51.22, contact=False, plan_t=28.22, safe=requested(m)))
     assert out.maneuver is Maneuver.RETREAT and m.abort_reason == "contact lost"
 
 
@@ -192,7 +207,8 @@ def test_no_contact_after_a_reapproach_aborts():
     m.step(scan(31.1, contact=False, plan_t=20.1))
     m.step(inputs(33.0, Phase.MANEUVER, segment="reapproach"))
     m.step(scan(40.0, contact=False, plan_t=17.0))
-    out = m.step(scan(43.1, contact=False, plan_t=20.1))
+    m.step(scan(43.1, contact=False, plan_t=20.1))
+    out = m.step(scan(43.12, contact=False, plan_t=20.12, safe=requested(m)))
     assert out.maneuver is Maneuver.RETREAT and m.abort_reason == "no contact"
 
 
@@ -201,28 +217,30 @@ def test_no_contact_after_a_reapproach_aborts():
 )
 def test_a_fault_in_the_air_retreats_and_lands(fault):
     m = in_scan()
-    out = m.step(scan(30.0, faults=(fault,)))
+    d = safe(Where.FLYING, fault)
+    out = m.step(scan(30.0, safe=d))
     assert out.maneuver is Maneuver.RETREAT and m.phase is MissionPhase.RETREAT
     assert out.descend == (fault == "mocap lost") and out.fold_arm
     assert any(fault in text for _, text in out.events)
-    # a second fault while retreating changes nothing; the first reason is kept
-    out = m.step(inputs(31.0, Phase.MANEUVER, segment="retreat", faults=(fault, "arm fault")))
+    # a decision again (or another one) while retreating changes nothing: the first is flown
+    arm = safe(Where.DESCENDING, "arm fault")
+    out = m.step(inputs(31.0, Phase.MANEUVER, segment="retreat", safe=arm))
     assert out.maneuver is None and out.flight is None
-    m.step(inputs(35.0, Phase.HOVER, played=True, faults=(fault,)))
-    m.step(inputs(45.0, Phase.IDLE, faults=(fault,)))
+    m.step(inputs(35.0, Phase.HOVER, played=True, safe=d))
+    m.step(inputs(45.0, Phase.IDLE, safe=d))
     assert m.phase is MissionPhase.ABORTED and m.outcome == fault
 
 
 def test_an_arm_fault_retreats_without_folding_the_arm():
     m = in_scan()
-    out = m.step(scan(30.0, faults=("arm fault",)))
+    out = m.step(scan(30.0, safe=safe(Where.FLYING, "arm fault")))
     assert out.maneuver is Maneuver.RETREAT and not out.fold_arm and not out.descend
 
 
 def test_a_fault_during_the_motor_start_stops_the_motors():
     m = MissionMachine(P)
     to_takeoff(m)
-    out = m.step(inputs(3.0, Phase.MOTOR_START, faults=("tk3 link lost",)))
+    out = m.step(inputs(3.0, Phase.MOTOR_START, safe=safe(Where.MOTOR_START, "tk3 link lost")))
     assert out.flight is Command.STOP and m.phase is MissionPhase.SAFE_LANDING
     m.step(inputs(4.0, Phase.IDLE))
     assert m.phase is MissionPhase.ABORTED and m.outcome == "tk3 link lost"
@@ -231,17 +249,20 @@ def test_a_fault_during_the_motor_start_stops_the_motors():
 def test_a_fault_during_the_climb_lands():
     m = MissionMachine(P)
     to_takeoff(m)
-    out = m.step(inputs(7.0, Phase.TAKEOFF, faults=("executive overruns",)))
+    out = m.step(inputs(7.0, Phase.TAKEOFF, safe=safe(Where.CLIMB, "executive overruns")))
     assert out.flight is Command.LAND and m.phase is MissionPhase.SAFE_LANDING
 
 
 def test_operator_abort_and_land():
     m = in_scan()
-    out = m.step(scan(30.0, operator=(Operator.ABORT,)))
+    out = m.step(scan(30.0, safe=safe(operator_abort=True)))
     assert out.maneuver is Maneuver.RETREAT and m.abort_reason == "operator abort"
+    m = in_scan()
+    out = m.step(scan(30.0, safe=safe(operator_land=True)))
+    assert out.maneuver is Maneuver.RETREAT and m.abort_reason == "operator land"
     m = MissionMachine(P)
     m.step(inputs(0.0))
-    m.step(inputs(0.5, operator=(Operator.ABORT,)))
+    m.step(inputs(0.5, safe=safe(Where.GROUND, operator_abort=True)))
     assert m.phase is MissionPhase.ABORTED and m.outcome == "operator abort"
 
 
@@ -263,14 +284,15 @@ def test_takeoff_refused_by_the_sequence_aborts():
 def test_a_final_mission_does_nothing_more():
     m = MissionMachine(P)
     m.step(inputs(0.0))
-    m.step(inputs(0.5, operator=(Operator.ABORT,)))
-    out = m.step(inputs(1.0, operator=(Operator.START,), faults=("mocap lost",)))
+    m.step(inputs(0.5, safe=safe(Where.GROUND, operator_abort=True)))
+    mocap = safe(Where.FLYING, "mocap lost")
+    out = m.step(inputs(1.0, operator=(Operator.START,), safe=mocap))
     assert out.flight is None and out.maneuver is None and m.phase is MissionPhase.ABORTED
 
 
 def test_the_daemons_stop_aborts_with_its_reason():
     m = in_scan()
-    out = m.step(scan(30.0, stop="stop requested"))
+    out = m.step(scan(30.0, safe=safe(stop=True)))
     assert out.maneuver is Maneuver.RETREAT and m.abort_reason == "stop requested"
     m.step(inputs(35.0, Phase.HOVER, played=True))
     m.step(inputs(45.0, Phase.IDLE))

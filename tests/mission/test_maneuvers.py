@@ -22,6 +22,7 @@ from flightstack.reference.check import check_trajectory
 from flightstack.reference.generators import MotionLimits, Waypoint, hover
 
 ROOT = Path(__file__).resolve().parents[2]
+CLEAR = {"landing_clearance_m": 0.15}
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +105,7 @@ def test_retreat_moves_the_probe_away_and_folds_the_arm(setup):
     tr, t = in_contact_sample(plan)
     held = tr.sample(t)
     folded = np.array(m.departure.q_arm_rad)
-    traj = retreat(g, TipModel(model), held, pipe, folded, 0.10, 2.0, 0.30, 0.15)
+    traj = retreat(g, TipModel(model), held, pipe, folded, 0.10, 2.0, 0.30, 0.15, **CLEAR)
     assert np.allclose(traj.p_W_R[0], held.p_W_R) and np.all(traj.segment == RETREAT_SEGMENT)
     assert np.allclose(traj.q_arm[-1], folded)
     gap = surface_distance(pipe, traj.p_W_E)
@@ -120,11 +121,61 @@ def test_retreat_moves_the_probe_away_and_folds_the_arm(setup):
     assert not check_trajectory(model, traj)
 
 
+def landing_clearance(model, pipe: Pipe, traj) -> float:
+    """The least distance from the pipe's surface to the vehicle's clearance cylinder on the
+    vertical line down from the retreat's last pose (the landing that follows it)."""
+    p = traj.p_W_R[-1]
+    z = np.linspace(0.0, p[2], 400)
+    line = np.column_stack([np.full_like(z, p[0]), np.full_like(z, p[1]), z])
+    return float(pipe.signed_distance(line).min()) - model.body_radius_m
+
+
+def test_retreat_from_the_top_of_the_pipe_lands_beside_it(setup):
+    """A probe on the top: the 30 cm back-off alone left the vehicle's cylinder 0.31 m into
+    the pipe (the campaign's strike, seed 1 draw 4); the retreat goes across the axis until
+    the landing below it clears the pipe by the clearance asked (0 m asked: it touches)."""
+    model, _, g, pipe, m = setup
+    top = dc.replace(
+        m,
+        pattern=dc.replace(m.pattern, passes=1),
+        region=dc.replace(m.region, axial_range_m=(-0.02, 0.06), angular_range_deg=(10.0, 30.0)),
+    )
+    robot = load_robot(ROOT / "config/robot/othex.yaml")
+    plan = Planner(model, robot, load_control(ROOT / "config/stack.yaml"), top).plan(
+        run_check=False
+    )
+    tr, t = in_contact_sample(plan)
+    held = tr.sample(t)
+    folded = np.array(m.departure.q_arm_rad)
+    short = retreat(g, TipModel(model), held, pipe, folded, 0.10, 2.0, 0.30, 0.15,
+                    landing_clearance_m=0.0)  # fmt: skip
+    safe = retreat(g, TipModel(model), held, pipe, folded, 0.10, 2.0, 0.30, 0.15, **CLEAR)
+    assert landing_clearance(model, pipe, short) < 0.10  # the case is a real one
+    assert landing_clearance(model, pipe, safe) >= 0.15 - 1e-9
+    gap = surface_distance(pipe, safe.p_W_E)
+    k_out = int(np.argmax(gap >= 0.10 - 1e-6))
+    assert gap[k_out:].min() >= 0.10 - 1e-3  # the tip never comes back to the pipe
+    assert not check_trajectory(model, safe)
+
+
+def test_retreat_from_the_side_keeps_its_back_off(setup):
+    """Beside the pipe (the example mission) the back-off already clears it: unchanged."""
+    model, plan, g, pipe, m = setup
+    tr, t = in_contact_sample(plan)
+    held = tr.sample(t)
+    folded = np.array(m.departure.q_arm_rad)
+    a = retreat(g, TipModel(model), held, pipe, folded, 0.10, 2.0, 0.30, 0.15, **CLEAR)
+    b = retreat(g, TipModel(model), held, pipe, folded, 0.10, 2.0, 0.30, 0.15,
+                landing_clearance_m=0.0)  # fmt: skip
+    assert np.array_equal(a.p_W_R, b.p_W_R)
+    assert landing_clearance(model, pipe, a) >= 0.15
+
+
 def test_retreat_far_from_the_pipe_does_not_back_off_first(setup):
     model, plan, g, pipe, m = setup
     held = plan.trajectory.knot(0)  # the approach hover, far from the pipe
     traj = retreat(g, TipModel(model), held, pipe, np.array(m.departure.q_arm_rad), 0.1, 2.0,
-                   0.3, 0.15)  # fmt: skip
+                   0.3, 0.15, **CLEAR)  # fmt: skip
     hold = traj.t_s <= traj.t0_s + 2.0
     assert np.allclose(traj.p_W_R[hold], held.p_W_R)  # straight into the hold
 
@@ -135,8 +186,8 @@ def test_retreat_with_the_position_lost_goes_down_at_once_clear_of_the_pipe(setu
     held = tr.sample(t)
     folded = np.array(m.departure.q_arm_rad)
     z_ground = 0.23 - 0.05
-    fast = retreat(g, TipModel(model), held, pipe, folded, 0.10, 0.5, 0.30, 0.15, z_ground)
-    slow = retreat(g, TipModel(model), held, pipe, folded, 0.10, 0.5, 0.30, 0.15)
+    fast = retreat(g, TipModel(model), held, pipe, folded, 0.10, 0.5, 0.30, 0.15, z_ground, **CLEAR)
+    slow = retreat(g, TipModel(model), held, pipe, folded, 0.10, 0.5, 0.30, 0.15, **CLEAR)
     assert fast.p_W_R[-1][2] == pytest.approx(z_ground) and np.allclose(fast.q_arm[-1], folded)
     # on the ground within 10 s (the normal way: the retreat, then a 1.4 m descent at the
     # landing speed, 0.15 m/s, alone more than 9 s)

@@ -34,7 +34,7 @@ CFG = FailsafeConfig(
     ec_lost_s=0.3, battery_low_v=14.0, battery_low_s=2.0, motor_telemetry_s=1.0,
     overrun_ratio_max=0.2, overrun_stall_max_s=0.02,
     overrun_sustained_s=2.0, retreat_m=0.1, retreat_hold_s=2.0, backoff_m=0.3,
-    near_surface_m=0.15, log_failure="land",
+    near_surface_m=0.15, landing_clearance_m=0.15, log_failure="land",
 )  # fmt: skip
 
 

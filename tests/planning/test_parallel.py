@@ -39,8 +39,8 @@ def test_serial_fallback(monkeypatch):
 
 
 def test_parallel_check_is_the_serial_check(model, robot_cfg, control_cfg, mission, plans):
-    par = plans.get("pipe_weld", mission)
-    ser = Planner(model, robot_cfg, control_cfg, mission, parallel=False).plan()
+    par = Planner(model, robot_cfg, control_cfg, mission, parallel=True).plan()
+    ser = plans.get("pipe_weld", mission)  # the default: serial
     a, b = par.check, ser.check
     for name in a.__dataclass_fields__:
         x, y = getattr(a, name), getattr(b, name)

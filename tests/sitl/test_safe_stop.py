@@ -25,12 +25,14 @@ import pytest
 from pyulog import ULog
 from signal_harness import SignalRun, after, fly_and_signal, in_contact_scan
 
+from flightstack.config.stack import load_stack
 from flightstack.control.flight_sequence import Command, Phase
 from flightstack.core.bus import InMemoryBus
 from flightstack.core.executive import TaskBus, TaskTiming
 from flightstack.core.msgs import FlightStatus, MissionCommand, MissionStatus
 from flightstack.daemon.safe_stop import SafeStopTask
 from flightstack.mission.machine import MissionPhase
+from flightstack.tasks.supervisor import SupervisorTask
 from othex_ground.sitl import write_run_config
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -104,11 +106,9 @@ def test_sigterm_in_the_air_lands_then_stops(tmp_path):
     # ... the daemon said why it kept flying, and it stopped the motors once down: at the end
     # the feet are on the ground and the propellers are spinning down from hover speed
     log = (tmp_path / "stack.log").read_text()
-    # (with the mission flying, the stop is the mission's abort: retreat from the pipe, land)
+    # (the supervisor decides: with the mission flying, its retreat from the pipe, then land)
     assert re.search(
-        r"stop requested in (takeoff|hover): landing first"
-        r"|stop requested in (takeoff|transfer|approach): mission abort",
-        log,
+        r"stop requested in (takeoff|hover|transfer|approach): reported to the supervisor", log
     ), log
     assert after[-1, head.index("feet_on_ground[count]")] >= 3
     assert np.max(w[-1]) < 0.7 * np.min(w[0])
@@ -142,7 +142,7 @@ def test_sigterm_in_contact_detaches_and_lands_a_second_one_changes_nothing(tmp_
         [(in_contact_scan(), signal.SIGTERM), (after(1.5), signal.SIGTERM)],
     )
     assert run.rc == 0, run.stderr[-3000:]
-    assert "stop requested in scan: mission abort" in run.stderr
+    assert "stop requested in scan: reported to the supervisor" in run.stderr
     assert "stop requested again in maneuver: still landing" in run.stderr, run.stderr[-2000:]
     tr, (t1, t2) = run.truth, run.t_signals
     assert tr["contact_force_n"][np.searchsorted(tr["t_s"], t1)] > 0.5  # it was pressing
@@ -227,13 +227,16 @@ def test_sigkill_in_contact_leaves_the_board_watchdog_and_a_log_to_its_last_flus
 
 
 class _Stop:
-    """The safe stop task on an in-memory bus, the flight and mission phases published by
-    the test as their tasks would, the commands it sends collected."""
+    """The safe stop task and the supervisor on an in-memory bus, the flight and mission
+    phases published by the test as their tasks would, the commands sent collected."""
 
     def __init__(self, timeout_s=60.0, phase=None, mission=None):
         self.bus = InMemoryBus()
         self.task = SafeStopTask(TaskTiming(100.0, 50.0, 230), timeout_s=timeout_s)
         self.task.setup(TaskBus(self.bus, self.task))
+        failsafe = load_stack(ROOT / "config" / "stack.yaml").mission.failsafe
+        self.sup = SupervisorTask(TaskTiming(50.0, 500.0, 14), failsafe, self.bus, 1000.0, 0.5)
+        self.sup.setup(TaskBus(self.bus, self.sup))
         self.flight_cmd = self.bus.queue("flight/cmd", 16)
         self.mission_cmd = self.bus.queue("mission/cmd", 16)
         self._flight = self.bus.publisher("flight", FlightStatus)
@@ -253,6 +256,7 @@ class _Stop:
     def done(self, t=None):
         self.t = self.t if t is None else t
         self.task.step(self.t)
+        self.sup.step(self.t)  # (in the daemon: its next run)
         return self.task.done()
 
     def commands(self):

@@ -286,7 +286,11 @@ def test_stack_variant_changes_one_key_only(tmp_path):
     ]
     assert a == b
     # comments kept: the text differs from the original in that line (and the note on top)
-    assert "# Schema: flightstack/config/control.py" in out.read_text()
+    got, want = out.read_text().splitlines(), base.read_text().splitlines()
+    assert got[0].startswith("# tools/experiments:") and len(got) == len(want) + 1
+    changed = [(g, w) for g, w in zip(got[1:], want, strict=True) if g != w]
+    assert len(changed) == 1 and "derivative_feedback: end_effector" in changed[0][0]
+    assert "#" in changed[0][0]  # the changed line keeps its comment
     with pytest.raises(KeyError):
         ex.write_stack_variant(base, [("control.position.no_such_key", 1)], tmp_path / "w.yaml")
 

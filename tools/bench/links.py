@@ -47,10 +47,11 @@ from flightstack.core.executive import TaskBus, TaskTiming
 from flightstack.core.msgs import MotorCmd, MotorControl
 from flightstack.drivers.ec_serial import EcLink, encode_command
 from flightstack.drivers.tk3 import protocol as tk3
+from flightstack.drivers.tk3.fc_link import FcLink
 from flightstack.drivers.tk3.sequencer import Phase
 from flightstack.model.robot_model import build_model
 from flightstack.tasks.ec_link import EcLinkTask
-from flightstack.tasks.fc_link import FcAckTask, FcLink, FcRxTask, FcTxTask
+from flightstack.tasks.fc_link import FcAckTask, FcRxTask, FcTxTask
 from flightstack.tasks.mocap_link import MocapLinkTask, make_mocap
 
 LINK_TASKS = ("fc_rx", "mocap_link", "ec_link", "fc_ack", "arm_link", "fc_tx")

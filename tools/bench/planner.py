@@ -13,7 +13,10 @@ reference (the stack's laws at the check's control rate on the nominal elastic p
 fast-forward, ``kernels=False``) on a hover, so the planning time reads as "so many simulated
 seconds"; and ``calib_us`` (_common.calib_us), the yardstick every benchmark shares.
 
-Usage: python tools/bench/planner.py [--rounds N] [--mission PATH]
+The planner runs serially (its default); ``--parallel`` measures the check forked beside the
+validation instead.
+
+Usage: python tools/bench/planner.py [--rounds N] [--mission PATH] [--parallel]
 """
 
 from __future__ import annotations
@@ -77,11 +80,16 @@ def sim_second_s(model, control, mission, seconds: float = 10.0) -> float:
     return (time.perf_counter() - t0) / seconds
 
 
-def plan_once(model, robot, control, mission, run_check=True):
+def plan_once(model, robot, control, mission, run_check=True, parallel=False):
     stamps: list[tuple[str, float]] = []
     t0 = time.perf_counter()
     plan = Planner(
-        model, robot, control, mission, lambda s: stamps.append((s, time.perf_counter() - t0))
+        model,
+        robot,
+        control,
+        mission,
+        lambda s: stamps.append((s, time.perf_counter() - t0)),
+        parallel=parallel,
     ).plan(run_check=run_check)
     return plan, time.perf_counter() - t0, stamps
 
@@ -90,6 +98,11 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--mission", default=str(ROOT / "config/missions/pipe_weld.yaml"))
+    ap.add_argument(
+        "--parallel",
+        action="store_true",
+        help="run the check in a forked child beside the validation (Planner(parallel=True))",
+    )
     args = ap.parse_args()
     robot = load_robot(ROOT / "config/robot/othex.yaml")
     model = build_model(robot)
@@ -101,7 +114,7 @@ def main() -> int:
     for _ in range(args.rounds):
         calib.append(calib_us())
         base.append(sim_second_s(model, control, mission))
-        plan, dt, stamps = plan_once(model, robot, control, mission)
+        plan, dt, stamps = plan_once(model, robot, control, mission, parallel=args.parallel)
         full.append(dt)
         nocheck.append(plan_once(model, robot, control, mission, run_check=False)[1])
         names = [s.split(":")[0] for s, _ in stamps] + ["end"]
@@ -150,6 +163,7 @@ def main() -> int:
         "target_plan_time_s": TARGET_PLAN_S,
         "target_met": bool(med <= TARGET_PLAN_S),
         "rounds": args.rounds,
+        "parallel": args.parallel,
     }
     report(f"planner benchmark: {Path(args.mission).name} ({args.rounds} rounds)", rows, result)
     return 0

@@ -1,31 +1,11 @@
 """Plausibility of the tk3 values that pass the framer: the protocol has no checksum.
 
-A bit flipped on the wire leaves a frame whose length and type are right, so the parser
-accepts it; what it carries can still not be physical. :class:`Tk3Judge` looks at every
-decoded IMU and motor sample before anything else sees it:
-
-- **IMU**: a sample whose gyro or accelerometer jumps from the last accepted one by more than
-  the stream's own noise allows is dropped: the gate is ``gate_factor`` times the mean
-  sample-to-sample jump of the accepted samples (a slow average, ``gate_window`` samples), not
-  below ``*_floor`` and not above ``gyro_step_rad_s`` / ``acc_step_m_s2`` (what no rigid
-  airframe does in one IMU period); a gap in the stream itself widens it, the samples the judge
-  dropped do not. In the protocol's 1e-3 LSB a flipped bit k of an int16 is an error of
-  2^k * 1e-3: in SITL (noise-free airframe) bits 6 and up of a gyro (>= 0.064 rad/s) and 11
-  and up of an accelerometer (>= 2.05 m/s^2) are caught; what passes is within the sensor's
-  own noise band. (A burst that corrupts every frame still biases the mean: the estimator's
-  MoCap updates judge that.)
-- **Motor speed**: outside ``[-speed_max, speed_max]`` by a margin, or a jump from the last
-  accepted speed faster than a propeller can change (``speed_step_hz`` per motor period): the
-  sample's speed is dropped (the last accepted one is kept).
-- **Motor status** (starting / spinning / emergency): a change is believed only once the new
-  status is seen in ``status_confirm`` consecutive frames of that motor. One flipped bit
-  cannot stop a motor in the stack's eyes; a real emergency (the board cut that motor) shows in
-  every frame from then on and is believed one or two periods later.
-- A value that stays implausible ``believe_after`` samples in a row is believed (the world did
-  change: e.g. a hard impact): the judge re-anchors on it instead of dropping a stream for ever.
-  For the IMU those samples must agree with each other (within the gate): flips never do.
-
-Pure: samples in, verdicts out, counters of what it dropped. No clock, no I/O.
+:class:`Tk3Judge` looks at every decoded IMU and motor sample before anything else sees it:
+an IMU sample jumping beyond a gate on the stream's own noise, a motor speed out of range or
+faster than a propeller changes is dropped; a motor status change is believed after
+``status_confirm`` frames; a value implausible ``believe_after`` samples in a row (and, for
+the IMU, self-consistent) is believed. Pure: samples in, verdicts out, counters of what it
+dropped; no clock, no I/O. The rules and what they catch: docs/links.md, "Plausibility".
 """
 
 from __future__ import annotations

@@ -403,7 +403,7 @@ class Tk3Parser:
 
     def _accept(self, body: bytes) -> bool:
         if body == LOCKSTEP_CLOCK:
-            return True  # lockstep's, not the board's: tasks/fc_link.py takes it
+            return True  # lockstep's, not the board's: drivers/tk3/fc_link.py takes it
         size = len(body)
         kind = body[0] if size else -1
         if LENGTHS.get(kind) != size:  # not a stream frame of its exact length

@@ -1,0 +1,1 @@
+"""The safe-mode policy: one pure supervisor (:mod:`.supervisor`)."""
