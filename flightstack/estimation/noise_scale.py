@@ -67,10 +67,20 @@ class NoiseScale:
             return False
         held = min(self._n, self.window)
         Y, H = self._y[:held], self._s[:held]
-        mad = np.median(np.abs(Y - np.median(Y, axis=0)), axis=0)
-        R_est = (MAD_TO_STD * mad) ** 2 - np.median(H, axis=0)
-        ratio = R_est / self.R_nominal
-        self.beyond = bool(max(ratio[:3].mean(), ratio[3:].mean()) > self.max_scale)
-        self.scale_p = float(np.clip(ratio[:3].mean(), 1.0, self.max_scale))
-        self.scale_a = float(np.clip(ratio[3:].mean(), 1.0, self.max_scale))
+        mad = _median0(np.abs(Y - _median0(Y)))
+        R_est = (MAD_TO_STD * mad) ** 2 - _median0(H)
+        r = (R_est / self.R_nominal).tolist()  # plain floats: numpy's mean and clip cost more
+        mean_p, mean_a = (r[0] + r[1] + r[2]) / 3.0, (r[3] + r[4] + r[5]) / 3.0
+        self.beyond = max(mean_p, mean_a) > self.max_scale
+        self.scale_p = min(max(mean_p, 1.0), self.max_scale)
+        self.scale_a = min(max(mean_a, 1.0), self.max_scale)
         return True
+
+
+def _median0(a: np.ndarray) -> np.ndarray:
+    """``np.median(a, axis=0)``, bit for bit, at a sixth of its cost on a (50, 6) window
+    (np.median's own overhead was ~11 us a call, three calls per update in a MoCap tick)."""
+    s = np.sort(a, axis=0)
+    n = s.shape[0]
+    k = n // 2
+    return s[k].copy() if n % 2 else (s[k - 1] + s[k]) * 0.5

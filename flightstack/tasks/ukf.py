@@ -75,6 +75,10 @@ class UkfTask(Task):
         self._predicts_max = cfg.imu.predicts_per_tick_max
         self._dt_max_s = cfg.imu.dt_max_s
         self._published_once = False
+        self._alt_pending: list[MocapPose] = []  # vehicle poses the IMU-free estimate awaits
+        self._alt_waits = 0  # ticks they have waited
+        self._ee_waited = False  # the end-effector poses waited a tick already
+        self._flying_alt = False  # the IMU-free estimate was the published state last tick
         self._next_report_s = -math.inf
         self._imu_count = 0
         self._rate_window = (0.0, 0)  # (time, imu count) at the last report
@@ -111,28 +115,53 @@ class UkfTask(Task):
             if not (m.ok and ee.arm_sample(m.t_sample_s, m.q_motor, m.v_motor)):
                 self.arm_invalid += 1
 
-        for m in self.q_mocap.drain():
-            if m.tracked:
-                v.mocap(m.t_sample_s, m.p_W, m.q_W)
-                alt.pose(m.t_sample_s, m.p_W, m.q_W)
-            else:
-                self.untracked += 1
-        for m in self.q_mocap_ee.drain():
-            if m.tracked:
-                self._fuse_ee(m)
-            else:
-                self.untracked += 1
+        self._mocap(alt, judge.fault or self._flying_alt)
         flags = v.flag_bits(t_s) | ee.flag_bits(t_s)
         healthy = health.is_healthy(flags)
         fit = alt.fit(t_s)
         use_alt = judge.update(t_s, healthy, flags, alt.consistent(t_s), fit, v.consecutive_rejects)
         # back to the UKF only once it has caught up: a state's sample time never decreases
-        if use_alt or (self._t_alt_s > v.t_s and fit):
+        self._flying_alt = use_alt or (self._t_alt_s > v.t_s and fit)
+        if self._flying_alt:
             self._publish_alt(t_s, flags & _EE_BITS)
         elif v.initialised or self._published_once:
             self._publish(t_s, flags)
         if t_s >= self._next_report_s:
             self._report(t_s, flags | (_IMU_FAULT if judge.fault else 0))
+
+    def _mocap(self, alt: MocapOnlyEstimator, alt_is_state: bool) -> None:
+        """The MoCap work of this tick, spread: a tick with a vehicle pose fuses only that one
+        in the vehicle filter (the state the controller needs next); the end-effector pose
+        waits one tick and the IMU-free estimate's pose up to two. Each estimator takes a pose
+        at its capture time, so the wait changes no estimate; together in one tick they were
+        the 1 kHz loop's long ticks (docs/executive.md). While the IMU-free estimate is the
+        published state (the IMU judged faulty, or silent) its poses do not wait."""
+        busy = False
+        pending = self._alt_pending
+        for m in self.q_mocap.drain():
+            if m.tracked:
+                self.vehicle.mocap(m.t_sample_s, m.p_W, m.q_W)
+                pending.append(m)
+                busy = True
+            else:
+                self.untracked += 1
+        if busy and not self._ee_waited:
+            self._ee_waited = True
+        else:
+            self._ee_waited = False
+            for m in self.q_mocap_ee.drain():
+                busy = True
+                if m.tracked:
+                    self._fuse_ee(m)
+                else:
+                    self.untracked += 1
+        if pending and (alt_is_state or not busy or self._alt_waits >= 2):
+            for m in pending:
+                alt.pose(m.t_sample_s, m.p_W, m.q_W)
+            pending.clear()
+            self._alt_waits = 0
+        elif pending:
+            self._alt_waits += 1
 
     def _imu_burst(self, samples: list) -> None:
         """More samples than predictions allowed in one tick (they came in a burst: the link

@@ -5,8 +5,9 @@ The reference (``data/ukf_reference.npz``) holds every ``state``, ``ee`` and ``h
 message of two runs on synthetic data: a flight with a moving elastic arm and faults (late,
 out-of-order, glitched, untracked and noisy MoCap poses, an IMU gap, a NaN sample and the
 reset it causes, a silent IMU, both bridged by the IMU-free estimate), and the same data with
-the ``replay`` late fusion. It was recorded with the estimator as of the IMU-free estimate's
-commit (before it, the UKF as of commit 525953e, before the cost work of issue 10);
+the ``replay`` late fusion. It was recorded when the task began to spread a tick's MoCap
+work (the end-effector pose fused a tick after the vehicle pose: its estimate moved by 1 mm
+p99 against the one before; before that, the estimator as of the IMU-free estimate's commit);
 regenerate it only for an intended change of behaviour, with
 ``python -m tests.estimation.test_equivalence``.
 """

@@ -159,3 +159,50 @@ def test_a_burst_of_imu_samples_costs_two_predictions_and_the_estimate_holds(mod
     by_t = {round(m.t_sample_s * 1000): m for m in got}
     m = by_t[round(float(truth.t_s[k]) * 1000)]
     assert np.linalg.norm(m.p_W_R - truth.p_W[k]) < 0.01
+
+
+def test_a_ticks_mocap_work_is_spread_over_three_ticks(flown_spread):
+    """A vehicle pose and an end-effector pose that arrive in the same tick: that tick fuses
+    the vehicle pose only, the next the end-effector pose, the one after the IMU-free
+    estimate's pose (the MoCap ticks were the 1 kHz loop's long ones)."""
+    assert flown_spread, "no tick took both poses at once"
+    for fused in flown_spread:
+        vehicle, ee, alt = (np.diff(fused[:, i]) for i in range(3))
+        assert list(vehicle) == [1, 0, 0]
+        assert list(ee) == [0, 1, 0]
+        assert list(alt) == [0, 0, 1]
+
+
+@pytest.fixture(scope="module")
+def flown_spread(model):
+    """Per tick that received both poses: the (vehicle, ee, IMU-free) fused counts before it
+    and after it and the two ticks after (4 rows)."""
+    rng = np.random.default_rng(53)
+    truth = trajectory(1.0)
+    at = arm_truth(model, truth)
+    gyro, acc = imu_samples(truth, ImuModel(), rng)
+    vf = mocap_frames(truth, MocapModel(), rng)
+    bus = InMemoryBus()
+    task = UkfTask(TaskTiming(1000.0, 1000.0, 10), model, load_config())
+    task.setup(TaskBus(bus, task))
+    p_imu, p_arm = bus.publisher("imu", Imu), bus.publisher("arm/state", ArmState)
+    p_v, p_e = bus.publisher("mocap/othex", MocapPose), bus.publisher("mocap/ee", MocapPose)
+    tip = ee_frames(at, 1000.0, 0.0, 0.0, 0.0, rng)  # the true tip at every tick
+    counts, both = [], []
+    for k in range(truth.t_s.size):
+        t = float(truth.t_s[k])
+        p_imu.publish(Imu(t, t, seq=k, gyro_R=gyro[k], acc_R=acc[k]))
+        if k % 5 == 0:
+            p_arm.publish(ArmState(t, t, q_motor=at.q_motor[k], v_motor=at.v_motor[k], ok=True))
+        for i in np.flatnonzero(vf.k_available == k):
+            t_c = float(truth.t_s[vf.k_capture[i]])
+            p_v.publish(MocapPose(t, t_c, p_W=vf.p_W[i], q_W=vf.q_W[i], tracked=True))
+            j = int(np.flatnonzero(tip[0] == vf.k_capture[i])[0])
+            p_e.publish(MocapPose(t, t_c, p_W=tip[2][j], q_W=tip[3][j], tracked=True))
+            if k > 300:  # all three initialised and converged
+                both.append(k)
+        counts.append((task.vehicle.counters.poses_fused, task.ee.fused, task.alt.fused))
+        task.step(t)
+    counts.append((task.vehicle.counters.poses_fused, task.ee.fused, task.alt.fused))
+    c = np.array(counts)
+    return [c[k : k + 4] for k in both if k + 4 <= len(c) - 1]
