@@ -66,8 +66,12 @@ class Task:
     requests: tuple[str, ...] = ()
     outputs: tuple[str, ...] = ()
     # Lockstep: seconds this step spent blocked on the simulator (set by the task in ``step``);
-    # the executive does not count it as execution time.
+    # reported apart (``wait_us``): a run's cost on a simulated clock is its CPU time.
     wait_s: float = 0.0
+    # Lockstep: CPU seconds this step spent in driver work that on the wall clock runs in the
+    # driver's own process (the arm's bus cycle, through the SDK); reported apart
+    # (``driver_us``) and not counted as the task's cost.
+    driver_s: float = 0.0
 
     def __init__(self, timing: TaskTiming, name: str | None = None):
         self.timing = timing
@@ -169,6 +173,7 @@ class _TaskRun:
         self.slips = 0
         self.errors = 0
         self.wait_us = 0.0
+        self.driver_us = 0.0
         self.min_us = float("inf")
         self.max_us = 0.0
         self.sum_us = 0.0
@@ -211,6 +216,7 @@ class _TaskRun:
             exec_p99_run_us=self.hist.percentile(99.0),
             exec_max_run_us=self.hist.max_us,
             wait_us=self.wait_us,
+            driver_us=self.driver_us,
         )
         self.min_us, self.max_us, self.sum_us, self.n_window = float("inf"), 0.0, 0.0, 0
         return msg
@@ -403,10 +409,16 @@ class Executive:
         due = self._schedule[slot]
         if wall and late_s >= self.period_s:
             due = self._catch_up(due)
+        # A run's cost: on the wall clock its wall time (what holds the loop); on a simulated
+        # clock the CPU time of this thread (what the task costs: neither its waits for the
+        # simulator, declared as ``wait_s``, nor the time other processes held the core count,
+        # so that an overrun is a budget exceeded, not a loaded machine).
+        cost = time.perf_counter if wall else time.thread_time
         for r in due:
             task = r.task
-            task.wait_s = 0.0
+            task.wait_s = task.driver_s = 0.0
             t0 = time.perf_counter()
+            c0 = cost()
             try:
                 task.step(t_tick)
             except Exception as e:  # a task fault must not stop the others
@@ -414,11 +426,12 @@ class Executive:
                 if r.errors == 1 or r.errors % 1000 == 0:
                     self._event(t_tick, task.name, f"{type(e).__name__}: {e}")
                     traceback.print_exc()
-            t1 = time.perf_counter()
-            exec_s = t1 - t0
-            if task.wait_s > 0.0 and not wall:
-                exec_s = max(0.0, exec_s - task.wait_s)
+            exec_s = cost() - c0
+            if not wall:
                 r.wait_us += task.wait_s * 1e6
+                if task.driver_s > 0.0:
+                    exec_s = max(0.0, exec_s - task.driver_s)
+                    r.driver_us += task.driver_s * 1e6
             r.record(exec_s * 1e6, (t0 - t_tick) * 1e6 if wall else (t0 - t_start) * 1e6)
         self._report(k, t_tick)
         busy = time.perf_counter() - t_start
@@ -593,6 +606,7 @@ class Executive:
                 "exec_max_us": r.hist.max_us,
                 "overruns": r.overruns,
                 "runs": r.n,
+                "driver_us": r.driver_us,
             }
             for r in self._runs
         }

@@ -642,7 +642,7 @@ class ComponentHealth(Message):
 class TaskStats(Message):
     """Timing statistics of one executive task: the last report period, and since start."""
 
-    MSG_ID, VERSION, TOPIC = 32, 2, "health/task/*"
+    MSG_ID, VERSION, TOPIC = 32, 3, "health/task/*"
     FIELDS = (
         F("name", "s", 24),
         F("rate_hz", "d", 1, "Hz", doc="declared rate"),
@@ -658,6 +658,7 @@ class TaskStats(Message):
         F("exec_p99_run_us", "d", 1, "us", doc="since start (5 us bins below 2 ms)"),
         F("exec_max_run_us", "d", 1, "us", doc="since start"),
         F("wait_us", "d", 1, "us", doc="lockstep: time blocked on the simulator, since start"),
+        F("driver_us", "d", 1, "us", doc="lockstep: CPU in inline driver work, since start"),
     )
     __slots__ = _slots(FIELDS)
 

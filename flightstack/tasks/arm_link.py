@@ -12,8 +12,9 @@ cycle rate, publishes each finished cycle as soon as it sees it (stamped when th
 arrived) and asks for the next, and never waits for the servos nor shares the GIL with their
 driver. In lockstep SITL the cycle runs inside
 the task, at a fixed tick (reproducible: the simulator answers from the step the tick's
-acknowledgement made), and the time spent waiting for its answer is declared as
-``wait_s``, not counted against the budget.
+acknowledgement made); the time spent waiting for its answer is declared as ``wait_s`` and
+the cycle's CPU (the bus process's work on the wall clock) as ``driver_s``: neither counts
+against the budget.
 
 **Frozen readings.** A servo whose present position stays the same while the commands written
 to it must have turned it by more than ``links.arm.frozen_motion_rad``
@@ -28,6 +29,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 
 from ..config.links import ArmSection, LinksConfig
 from ..core.executive import Task, TaskBus, TaskTiming
@@ -122,9 +124,11 @@ class ArmLinkTask(Task):
             blocked = self.arm.blocked_s
             v = self._command(t_s)
             self._judge_command(t_s, v)
+            c0 = time.thread_time()
             self.arm.write_velocities(v)
             reading = self.arm.read_state()
             health = self.arm.poll_health(t_s)
+            self.driver_s = time.thread_time() - c0  # the bus process's work on the wall clock
             self.wait_s = self.arm.blocked_s - blocked
             self._on_cycle(ArmCycle(t_s, t_s, reading, health, 0.0), t_s)
         if t_s >= self._next_health_s:

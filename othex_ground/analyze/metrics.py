@@ -197,6 +197,8 @@ def realtime_figures(src: LogSource) -> dict[str, Any]:
                 "overruns": int(_last(t, "overruns")),
                 "runs": int(_last(t, "runs")),
             }
+            if "driver_us" in t:  # lockstep: inline driver work, not the task's cost
+                tasks[topic.rsplit("/", 1)[1]]["driver_us"] = float(_last(t, "driver_us"))
     groups = dict(sorted(groups.items(), key=lambda kv: -kv[1]["rate_hz"]))
     out: dict[str, Any] = {"groups": groups, "tasks": dict(sorted(tasks.items()))}
     if src.has("health/executive"):

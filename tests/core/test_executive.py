@@ -22,9 +22,12 @@ class Recorder(Task):
 
     def step(self, t_s):
         self.log.append((t_s, self.name))
-        if self.work_us:
-            end = time.perf_counter() + self.work_us * 1e-6
-            while time.perf_counter() < end:
+        if self.work_us:  # work_us of wall time and of CPU time (a preempted spin is less)
+            end, cpu_end = (
+                time.perf_counter() + self.work_us * 1e-6,
+                time.thread_time() + self.work_us * 1e-6,
+            )
+            while time.perf_counter() < end or time.thread_time() < cpu_end:
                 pass
 
 
@@ -345,6 +348,29 @@ def test_time_blocked_on_the_simulator_is_not_execution_time():
     assert r.n == 5 and r.overruns == 0
     assert r.hist.max_us < 1000.0
     assert r.wait_us == pytest.approx(5 * 2000.0)
+
+
+def test_lockstep_cost_is_cpu_time_and_inline_driver_work_is_apart():
+    """On a simulated clock a run costs its thread's CPU time: a run sleeping 2 ms beside
+    200 us of work (a process that held the core) is within a 1 ms budget; the CPU a step
+    declares as the driver's (its process's work on the wall clock) is reported apart."""
+
+    class Driver(Task):
+        def step(self, t_s):
+            time.sleep(0.002)
+            c0 = time.thread_time()
+            while time.thread_time() - c0 < 0.0015:  # 1.5 ms of "bus cycle"
+                pass
+            self.driver_s = time.thread_time() - c0
+
+    d = Driver(timing(100, budget=1000.0), "driver")
+    ex = Executive(InMemoryBus(), SimClock(), [d])
+    ex.run(max_ticks=50)
+    r = ex.task_runs()[0]
+    assert r.n == 5 and r.overruns == 0 and r.hist.max_us < 1000.0
+    assert r.driver_us >= 5 * 1500.0
+    fig = ex.realtime_figures()["tasks"]["driver"]
+    assert fig["driver_us"] == r.driver_us and fig["overruns"] == 0
 
 
 def test_the_garbage_collector_runs_only_between_ticks():
