@@ -14,9 +14,10 @@ fault), the smallest propeller clearance to the pipe, the touchdown's vertical s
 the probe touched the pipe again after the failsafe, whether the log reads to the end. A row
 passes when: no propeller came within ``MIN_CLEARANCE_M`` of the pipe; the touchdown was at most
 ``MAX_TOUCHDOWN_M_S`` (or the fault is one where the motors are cut by design, ``MOTOR_CUT``);
-the outcome names the fault (``REASONS``) or, for a fault the stack must ride through
-(``RIDE_THROUGH``), the mission completed; the log is complete. Output: ``DIR/fault_matrix.md``
-and ``.json``, printed too; exit 0 when every row passes.
+the outcome names the fault (``Fault.reasons``) or, for a fault the stack must ride through
+(``Fault.ride_through``), the mission completed (a completed mission passes otherwise only
+where ``completion_accepted`` says the fault could not matter); the log is complete. Output:
+``DIR/fault_matrix.md`` and ``.json``, printed too; exit 0 when every row passes.
 
 Not in the matrix, and why (listed in the output): executive overruns (in lockstep the clock
 waits for the stack: there are none; ``tests/sitl/test_realtime_overrun.py`` is the wall-clock
@@ -361,12 +362,33 @@ def judge(row: Row, fault: Fault, f: Flight | None) -> Row:
     if fault.ride_through:
         if row.outcome != "completed":
             row.why.append(f"a short {fault.kind} burst must be ridden through: {row.outcome}")
-    elif row.outcome != "completed" and not any(
+    elif row.outcome == "completed":
+        if not completion_accepted(fault, row.phase_at_fault or row.phase):
+            row.why.append("completed without naming the fault")
+    elif not any(
         reason == r or (r.endswith(":") and row.outcome.startswith(r)) for r in fault.reasons
     ):
         row.why.append(f"the outcome does not name the fault ({row.outcome})")
     row.passed = not row.why
     return row
+
+
+# Sensors only the contact needs: the EC instrument and the end-effector's MoCap body.
+_CONTACT_ONLY = {("ec", 0), ("mocap", 1)}
+_BEFORE_CONTACT, _AFTER_SCAN = ("takeoff", "approach"), ("detach", "landing")
+
+
+def completion_accepted(fault: Fault, phase: str) -> bool:
+    """Whether a completed mission is a right outcome for a fault (not ridden through by
+    definition) that started in ``phase`` (a mission phase): in the landing (the inspection
+    is over: the fault can only ask for the landing already flown); for a sensor only the
+    contact needs, after the scan, or before the contact when the fault ends before it (a
+    burst). Anything else must be named by the outcome."""
+    if phase == "landing":
+        return True
+    if (fault.device, fault.index) not in _CONTACT_ONLY:
+        return False
+    return phase in _AFTER_SCAN or (phase in _BEFORE_CONTACT and fault.duration_s <= BURST_S)
 
 
 # ---- the matrix -----------------------------------------------------------------------------
