@@ -93,6 +93,7 @@ links:                        # the wire formats: docs/links.md
     device: /dev/ttyUSB2
     baud: 921600              # baud, [9600, 4e6]
     rate_hz: 200              # Hz, [1, 10000]: the instrument's sample rate
+    frozen_samples: 20        # samples, [0, 1e5]: 0.1 s of one value is a frozen instrument
 
 # Laws: ARCHITECTURE.md "Controller" (paper eqs. 2-4); each K is the diagonal of the paper's
 # positive definite matrix: position on the axes of W (x the arm's reach towards the pipe,

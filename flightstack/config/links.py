@@ -135,6 +135,9 @@ class EcSection:
     device: str = param("-", doc="serial device path")
     baud: int = param("baud", 9600, 4_000_000)
     rate_hz: int = param("Hz", 1, 10000, "sample rate requested from the instrument")
+    frozen_samples: int = param(
+        "samples", 0, 100000, "this many bit-identical samples in a row: frozen (0: off)"
+    )
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,10 @@
-"""The eddy-current instrument link: every complex sample to ``ec/raw`` (a queue topic)."""
+"""The eddy-current instrument link: every complex sample to ``ec/raw`` (a queue topic).
+
+A run of ``links.ec.frozen_samples`` bit-identical samples is a frozen instrument (a real
+one's noise never repeats a float pair): until the value changes its samples are dropped and
+counted (``frozen``), ``health`` says "frozen", and the EC's age grows into the mission's
+"EC instrument lost".
+"""
 
 from __future__ import annotations
 
@@ -8,6 +14,8 @@ from ..config.links import EcSection, LinksConfig
 from ..core.executive import Task, TaskBus, TaskTiming
 from ..core.msgs import ComponentHealth, EcRaw
 from ..drivers.ec_serial import EcLink
+
+FROZEN = 2  # health flag (1: silent)
 
 
 def make_ec(section: EcSection) -> EcLink:
@@ -25,6 +33,10 @@ class EcLinkTask(Task):
         self.silent_after_s = links.silent_after_s
         self._last_s = -math.inf
         self._next_health_s = 0.0
+        self.frozen_after = links.ec.frozen_samples
+        self._value: tuple[float, float] | None = None
+        self._repeats = 0  # samples equal to the one before, in a row
+        self.frozen = 0  # samples dropped as frozen
 
     def setup(self, bus: TaskBus) -> None:
         self.pub = bus.publisher("ec/raw", EcRaw)
@@ -32,6 +44,12 @@ class EcLinkTask(Task):
 
     def step(self, t_s: float) -> None:
         for s in self.ec.poll(t_s):
+            value = (s.re_v, s.im_v)
+            self._repeats = self._repeats + 1 if value == self._value else 0
+            self._value = value
+            if self.frozen_after and self._repeats >= self.frozen_after - 1:
+                self.frozen += 1
+                continue
             self.pub.publish(
                 EcRaw(t_s, s.t_s, seq=s.seq, w_re=s.re_v, w_im=s.im_v, status=s.status)
             )
@@ -39,17 +57,18 @@ class EcLinkTask(Task):
         if t_s >= self._next_health_s:
             self._next_health_s = t_s + 0.1
             silent = t_s - self._last_s > self.silent_after_s
+            frozen = bool(self.frozen_after) and self._repeats >= self.frozen_after - 1
             c = self.ec.parser.counters()
             self.pub_health.publish(
                 ComponentHealth(
                     t_s,
                     t_s,
                     component="ec",
-                    level=ComponentHealth.FAILED if silent else ComponentHealth.OK,
-                    flags=int(silent),
+                    level=ComponentHealth.FAILED if silent or frozen else ComponentHealth.OK,
+                    flags=int(silent) | FROZEN * frozen,
                     rate_hz=self.ec.rate.update(t_s) if not silent else 0.0,
-                    errors=sum(v for k, v in c.items() if k != "frames_ok"),
-                    text="silent" if silent else "ok",
+                    errors=sum(v for k, v in c.items() if k != "frames_ok") + self.frozen,
+                    text="frozen" if frozen else "silent" if silent else "ok",
                 )
             )
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import struct
 import time
+from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
@@ -19,6 +20,8 @@ from firmware_sim.devices.ec_instrument import (
 )
 from firmware_sim.devices.ports import PtyPort
 from flightstack.drivers.ec_serial import EcLink, EcParser, encode_command
+
+ROOT_CONFIG = Path(__file__).resolve().parents[2] / "config" / "stack.yaml"
 
 payloads = st.builds(
     lambda t, re, im, status: struct.pack("<IffB", t, re, im, status),
@@ -144,3 +147,51 @@ def test_samples_read_together_after_a_stall_keep_their_spacing() -> None:
     assert len(late) == 2 and len(stamps) == 6
     assert late[1] - late[0] == pytest.approx(period, abs=1e-9)
     assert all(b > a for a, b in itertools.pairwise(stamps))
+
+
+def test_a_frozen_instrument_is_dropped_and_said_until_it_changes(serve) -> None:
+    """The same value sample after sample (the instrument stuck): after ``frozen_samples``
+    of them nothing more reaches ``ec/raw`` and health says "frozen"; a new value flows."""
+    from dataclasses import replace
+
+    from flightstack.config.stack import load_stack
+    from flightstack.core.bus import InMemoryBus
+    from flightstack.core.executive import TaskBus, TaskTiming
+    from flightstack.core.msgs import ComponentHealth
+    from flightstack.tasks.ec_link import EcLinkTask, make_ec
+
+    inst = EcInstrument(EcInstrumentConfig(rate_hz=500.0))
+    server, port = serve(inst)
+    with server.lock:
+        inst.set_signal(1.5, 0.75, 0)
+    links = load_stack(ROOT_CONFIG).links
+    links = replace(links, ec=replace(links.ec, device=port.path, rate_hz=500, frozen_samples=20))
+    link = make_ec(links.ec)
+    link.open()
+    link.identify()
+    link.start(500)
+    task = EcLinkTask(TaskTiming(500.0, 1000.0, 0), link, links)
+    bus = InMemoryBus()
+    task.setup(TaskBus(bus, task))
+    raw, health = bus.queue("ec/raw", 10**4), bus.queue("health", 100)
+
+    def run(seconds: float) -> None:
+        t_end = time.monotonic() + seconds
+        while time.monotonic() < t_end:
+            task.step(time.monotonic())
+            time.sleep(0.002)
+
+    try:
+        run(0.4)
+        passed = raw.drain()
+        assert len(passed) == 19  # the first 19 of the one value; then frozen
+        assert task.frozen >= 100
+        last = health.drain()[-1]
+        assert last.text == "frozen" and last.level == ComponentHealth.FAILED
+        with server.lock:
+            inst.set_signal(1.25, 0.5, 0)  # it moves again
+        run(0.1)
+        again = raw.drain()
+        assert 1 <= len(again) <= 19 and (again[0].w_re, again[0].w_im) == (1.25, 0.5)
+    finally:
+        link.close()
