@@ -16,7 +16,8 @@ passes when: no propeller came within ``MIN_CLEARANCE_M`` of the pipe; the touch
 ``MAX_TOUCHDOWN_M_S`` (or the fault is one where the motors are cut by design, ``MOTOR_CUT``);
 the outcome names the fault (``Fault.reasons``) or, for a fault the stack must ride through
 (``Fault.ride_through``), the mission completed (a completed mission passes otherwise only
-where ``completion_accepted`` says the fault could not matter); the log is complete. Output:
+where ``completion_accepted`` allows it: a burst, the landing, a contact-only sensor after
+the scan); the log is complete. Output:
 ``DIR/fault_matrix.md`` and ``.json``, printed too; exit 0 when every row passes.
 
 Not in the matrix, and why (listed in the output): executive overruns (in lockstep the clock
@@ -375,20 +376,18 @@ def judge(row: Row, fault: Fault, f: Flight | None) -> Row:
 
 # Sensors only the contact needs: the EC instrument and the end-effector's MoCap body.
 _CONTACT_ONLY = {("ec", 0), ("mocap", 1)}
-_BEFORE_CONTACT, _AFTER_SCAN = ("takeoff", "approach"), ("detach", "landing")
+_AFTER_SCAN = ("detach", "landing")
 
 
 def completion_accepted(fault: Fault, phase: str) -> bool:
     """Whether a completed mission is a right outcome for a fault (not ridden through by
-    definition) that started in ``phase`` (a mission phase): in the landing (the inspection
-    is over: the fault can only ask for the landing already flown); for a sensor only the
-    contact needs, after the scan, or before the contact when the fault ends before it (a
-    burst). Anything else must be named by the outcome."""
-    if phase == "landing":
+    definition) that started in ``phase`` (a mission phase): a burst (the stack may ride a
+    short one through, or abort naming it); any fault in the landing (the inspection is over:
+    it can only ask for the landing already flown); a sensor only the contact needs, after the
+    scan. Anything else must be named by the outcome."""
+    if fault.duration_s <= BURST_S or phase == "landing":
         return True
-    if (fault.device, fault.index) not in _CONTACT_ONLY:
-        return False
-    return phase in _AFTER_SCAN or (phase in _BEFORE_CONTACT and fault.duration_s <= BURST_S)
+    return (fault.device, fault.index) in _CONTACT_ONLY and phase in _AFTER_SCAN
 
 
 # ---- the matrix -----------------------------------------------------------------------------

@@ -86,7 +86,8 @@ def test_a_short_burst_must_be_ridden_through() -> None:
 
 def test_a_completed_mission_passes_only_where_the_fault_could_not_matter() -> None:
     """A sustained fault the mission finished without naming is missed, but in the landing
-    (the inspection was over) and for a contact-only sensor out of the contact."""
+    (the inspection was over) and for a contact-only sensor after the scan; a burst may be
+    ridden through."""
     done = flight("completed", truth(-0.4))  # the fault at 4.2 s: in the "scan"
     for name in ("mocap_othex_off", "ec_stuck", "motors_stuck", "servos_noisy"):
         row = fm.judge(fm.Row(name, "scan", 1, "", 4.2), fault(name), done)
@@ -94,7 +95,7 @@ def test_a_completed_mission_passes_only_where_the_fault_could_not_matter() -> N
     assert fm.completion_accepted(fault("motors_stuck"), "landing")
     assert fm.completion_accepted(fault("ec_stuck"), "detach")
     assert fm.completion_accepted(fault("mocap_ee_noisy"), "landing")
-    assert fm.completion_accepted(fault("ec_garbage"), "takeoff")  # a burst, over before
+    assert fm.completion_accepted(fault("servos_garbage"), "scan")  # a burst, ridden through
     assert not fm.completion_accepted(fault("ec_stuck"), "takeoff")  # lasts into the scan
     assert not fm.completion_accepted(fault("mocap_othex_noisy"), "detach")  # flight needs it
     assert not fm.completion_accepted(fault("ec_noisy"), "scan")
