@@ -169,7 +169,7 @@ RULES: tuple[Rule, ...] = (
     # setpoint: the reference the controller follows
     _rule(S, "stale", "reference stale", fires=lambda r: not r.ref_fresh, mode=Mode.HOLD),
     # motors-allowed: a motor lost in the air (the board cut it): land on the others
-    _rule(A, "motor_lost", "motor lost"),
+    _rule(A, "motor_lost", "motor lost", descend=True),  # five rotors cannot hover: go down
 )
 FAULTS = frozenset(r.reason for r in RULES if r.fact)  # the watch's conditions, by name
 

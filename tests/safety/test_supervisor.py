@@ -111,6 +111,9 @@ def test_the_variants_of_the_retreat():
     both = decide(rep(F, "arm fault", "mocap lost"))  # the mocap's rule: first in the links
     assert (both.rule, both.descend, both.fold_arm) == ("links.mocap", True, True)
     assert decide(rep(F, "EC instrument lost")).fold_arm
+    # five rotors cannot hover: no hold before the landing (held, the position loop swung the
+    # vehicle onto the pipe from the approach in the fault matrix)
+    assert decide(rep(F, "motor lost")).descend
 
 
 def test_the_rules_are_in_the_labelled_order_and_every_stage_has_one():
