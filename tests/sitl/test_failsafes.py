@@ -101,6 +101,34 @@ def test_ec_instrument_lost_aborts_and_lands(tmp_path):
 
 
 @pytest.mark.extended  # fault matrix rows: see pyproject.toml
+def test_a_stuck_ec_instrument_is_lost(tmp_path):
+    # The instrument repeats its last value (fresh sequence numbers): the link drops a run of
+    # links.ec.frozen_samples (20, 0.1 s) identical samples as frozen, then the usual 0.3 s.
+    # (Before, the mission completed on the rest of the scan's data, all one value.)
+    f = fly(tmp_path, faults=[fault("ec", kind="stuck")])
+    t = f.event_time("failsafe: EC instrument lost")
+    assert phase_at(f, t - 0.05) == "scan"
+    assert 0.4 <= t - T_FAULT_S <= 0.55
+    assert_safe_landing(f, "EC instrument lost", t)
+
+
+@pytest.mark.extended  # fault matrix rows: see pyproject.toml
+def test_a_stalled_motor_in_contact_goes_down_at_once_and_clear(tmp_path):
+    # Five rotors cannot hold the static wrench: the retreat's descend variant, no hold (held
+    # for 2 s, the swinging position loop landed the vehicle at 2.4 m/s here, and on the pipe
+    # from the approach in the fault matrix).
+    f = fly(tmp_path, faults=[fault("motors", kind="stall")])
+    t = f.event_time("failsafe: motor lost")
+    assert phase_at(f, t - 0.05) == "scan" and t - T_FAULT_S <= 0.2
+    assert f.metrics["outcome"] == "aborted: motor lost", f.metrics
+    tr = f.truth
+    assert tr["clearance_m"].min() > MIN_CLEARANCE_M, "a propeller came close to the pipe"
+    v_down = touchdown_speed(tr, t)
+    assert v_down is not None and v_down <= MAX_TOUCHDOWN_M_S, f"touchdown at {v_down} m/s"
+    assert f.truth_after(t)["p_W_R_z"][-1] < tr["p_W_R_z"][0] + 0.05
+
+
+@pytest.mark.extended  # fault matrix rows: see pyproject.toml
 def test_arm_fault_aborts_and_lands(tmp_path):
     f = fly(tmp_path, faults=[fault("servos", index=1)])
     t = f.event_time("failsafe: arm fault")
