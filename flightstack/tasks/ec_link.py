@@ -47,7 +47,7 @@ class EcLinkTask(Task):
             value = (s.re_v, s.im_v)
             self._repeats = self._repeats + 1 if value == self._value else 0
             self._value = value
-            if self.frozen_after and self._repeats >= self.frozen_after - 1:
+            if self._frozen():
                 self.frozen += 1
                 continue
             self.pub.publish(
@@ -57,7 +57,7 @@ class EcLinkTask(Task):
         if t_s >= self._next_health_s:
             self._next_health_s = t_s + 0.1
             silent = t_s - self._last_s > self.silent_after_s
-            frozen = bool(self.frozen_after) and self._repeats >= self.frozen_after - 1
+            frozen = self._frozen()
             c = self.ec.parser.counters()
             self.pub_health.publish(
                 ComponentHealth(
@@ -71,6 +71,10 @@ class EcLinkTask(Task):
                     text="frozen" if frozen else "silent" if silent else "ok",
                 )
             )
+
+    def _frozen(self) -> bool:
+        """The last ``frozen_samples`` samples were all one value."""
+        return bool(self.frozen_after) and self._repeats >= self.frozen_after - 1
 
     def shutdown(self) -> None:
         self.ec.close()

@@ -133,9 +133,10 @@ class UkfTask(Task):
         """The MoCap work of this tick, spread: a tick with a vehicle pose fuses only that one
         in the vehicle filter (the state the controller needs next); the end-effector pose
         waits one tick and the IMU-free estimate's pose up to two. Each estimator takes a pose
-        at its capture time, so the wait changes no estimate; together in one tick they were
-        the 1 kHz loop's long ticks (docs/executive.md). While the IMU-free estimate is the
-        published state (the IMU judged faulty, or silent) its poses do not wait."""
+        at its capture time, so the wait only delays its correction by 1-2 ms; together in one
+        tick they were the 1 kHz loop's long ticks (docs/executive.md). While the IMU-free
+        estimate is the published state (the IMU judged faulty, or silent) its poses do not
+        wait."""
         busy = False
         pending = self._alt_pending
         for m in self.q_mocap.drain():

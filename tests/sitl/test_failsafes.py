@@ -47,10 +47,18 @@ def phase_at(f: Flight, t_s: float) -> str:
     return str(f.mission["phase"][k])
 
 
+def assert_down_clear_and_soft(f: Flight, t_failsafe: float) -> None:
+    """The propellers never near the pipe, the touchdown after the failsafe soft."""
+    tr = f.truth
+    assert tr["clearance_m"].min() > MIN_CLEARANCE_M, "a propeller came close to the pipe"
+    v_down = touchdown_speed(tr, t_failsafe)
+    assert v_down is not None and v_down <= MAX_TOUCHDOWN_M_S, f"touchdown at {v_down} m/s"
+
+
 def assert_safe_landing(f: Flight, reason: str, t_failsafe: float) -> None:
     assert f.metrics["outcome"] == f"aborted: {reason}", f.metrics
     tr = f.truth
-    assert tr["clearance_m"].min() > MIN_CLEARANCE_M, "a propeller came close to the pipe"
+    assert_down_clear_and_soft(f, t_failsafe)
     after = f.truth_after(t_failsafe)
     # the probe leaves the surface within a few seconds and never touches it again
     off = np.flatnonzero(after["contact_force_n"] == 0.0)
@@ -62,8 +70,6 @@ def assert_safe_landing(f: Flight, reason: str, t_failsafe: float) -> None:
     # on the ground, on its feet, motors stopped (coasting below any running speed: the run
     # ends once the board reports every motor stopped)
     assert after["feet_on_ground"][-1] >= 3
-    v_down = touchdown_speed(tr, t_failsafe)
-    assert v_down is not None and v_down <= MAX_TOUCHDOWN_M_S, f"touchdown at {v_down} m/s"
     w_end = np.stack([after[f"w_hz_{i}"][-1] for i in range(1, 7)])
     assert np.abs(w_end).max() < SPEED_MIN_HZ
     assert after["p_W_R_z"][-1] < tr["p_W_R_z"][0] + 0.05
@@ -121,11 +127,8 @@ def test_a_stalled_motor_in_contact_goes_down_at_once_and_clear(tmp_path):
     t = f.event_time("failsafe: motor lost")
     assert phase_at(f, t - 0.05) == "scan" and t - T_FAULT_S <= 0.2
     assert f.metrics["outcome"] == "aborted: motor lost", f.metrics
-    tr = f.truth
-    assert tr["clearance_m"].min() > MIN_CLEARANCE_M, "a propeller came close to the pipe"
-    v_down = touchdown_speed(tr, t)
-    assert v_down is not None and v_down <= MAX_TOUCHDOWN_M_S, f"touchdown at {v_down} m/s"
-    assert f.truth_after(t)["p_W_R_z"][-1] < tr["p_W_R_z"][0] + 0.05
+    assert_down_clear_and_soft(f, t)
+    assert f.truth_after(t)["p_W_R_z"][-1] < f.truth["p_W_R_z"][0] + 0.05
 
 
 @pytest.mark.extended  # fault matrix rows: see pyproject.toml
